@@ -1,0 +1,5 @@
+import sys
+
+from tbem.cli import main
+
+sys.exit(main())

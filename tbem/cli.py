@@ -1,0 +1,122 @@
+"""Command-line interface: ``tbem steady ...`` (more subcommands follow the solver).
+
+``main(argv)`` returns the exit status: 0 on success, 2 for invalid input (argparse's own
+convention, kept for values it cannot check such as a negative span), 1 for a failed run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from tbem import __version__
+from tbem.validation import InputError
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+def _add_steady(sub) -> None:
+    p = sub.add_parser(
+        "steady",
+        help="steady lift, induced drag and moment of a rectangular wing at incidence",
+        description="Steady Morino solution of a closed rectangular wing with a flat wake (METHOD.md §4). "
+        "Coefficients use the planform area s*c; the moment is nose-up about the pitch axis.",
+    )
+    p.add_argument("--span-over-chord", type=float, default=4.0, help="aspect ratio s/c (default 4)")
+    p.add_argument("--alpha-deg", type=float, default=5.0, help="incidence, nose up [deg] (default 5)")
+    p.add_argument("--chord", type=float, default=1.0, help="chord c [m] (default 1)")
+    p.add_argument("--section", default="NACA0012", help="NACA 4-digit section (default NACA0012)")
+    p.add_argument("--chordwise", type=int, default=40, help="panels per side N_c (default 40)")
+    p.add_argument("--spanwise", type=int, default=None, help="spanwise panels N_s (default 5 s/c + 10)")
+    p.add_argument("--spanwise-spacing", default="cosine", choices=["cosine", "uniform"])
+    p.add_argument("--pitch-axis", type=float, default=0.25, help="pitch axis aft of the LE [chord] (default 0.25)")
+    p.add_argument("--speed", type=float, default=1.0, help="onset speed U [m/s] (default 1)")
+    p.add_argument("--density", type=float, default=1000.0, help="fluid density [kg/m^3] (default 1000)")
+    p.add_argument("--backend", default="taichi", choices=["taichi", "numpy"], help="kernel backend")
+    p.add_argument("--threads", type=int, default=None, help="CPU threads for taichi (default: all)")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    p.add_argument("--out", type=Path, default=None, help="folder for body.vtp (mu, sigma, Cp) and summary.json")
+    p.set_defaults(handler=_run_steady)
+
+
+def _run_steady(args) -> int:
+    from tbem.geometry.wing import rectangular_wing
+    from tbem.steady import SteadySolver
+    from tbem.validation import require_int, require_positive, require_real
+
+    span_over_chord = require_positive("--span-over-chord", args.span_over_chord)
+    alpha_deg = require_real("--alpha-deg", args.alpha_deg, minimum=-89.0, maximum=89.0, unit="deg")
+    chord = require_positive("--chord", args.chord, unit="m")
+    require_int("--chordwise", args.chordwise, minimum=4)
+    if args.spanwise is not None:
+        require_int("--spanwise", args.spanwise, minimum=4)
+    wing = rectangular_wing(
+        span_over_chord * chord, chord, args.section, num_chordwise=args.chordwise,
+        num_spanwise=args.spanwise, spanwise_spacing=args.spanwise_spacing, pitch_axis=args.pitch_axis,
+    )
+    if args.backend == "taichi":
+        from tbem.kernels import init
+
+        init(threads=args.threads)
+    t0 = time.perf_counter()
+    solver = SteadySolver(wing, speed=args.speed, density=args.density, backend=args.backend)
+    result = solver.solve(np.radians(alpha_deg))
+    seconds = time.perf_counter() - t0
+    case = {
+        "span_over_chord": span_over_chord, "alpha_deg": alpha_deg, "chord": chord, "section": wing.section.name,
+        "chordwise": wing.num_chordwise, "spanwise": wing.num_spanwise, "spanwise_spacing": args.spanwise_spacing,
+        "pitch_axis": args.pitch_axis, "speed": solver.speed, "density": solver.density, "backend": args.backend,
+    }
+    summary = {"tbem_version": __version__, "case": case, **result.coefficients(), "seconds": round(seconds, 3)}
+    written = []
+    if args.out is not None:
+        from tbem.io.atomic import write_json
+        from tbem.io.vtk import write_surface
+
+        meta = {"tbem_version": __version__, "case": json.dumps(case)}
+        written.append(write_surface(args.out / "body.vtp", result.surface.nodes,
+                                     {"mu": result.mu, "sigma": result.sigma, "Cp": result.cp}, meta))
+        written.append(write_json(args.out / "summary.json", summary))
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"tbem {__version__} steady: {wing.section.name}, s/c = {span_over_chord:g}, alpha = {alpha_deg:g} deg, "
+              f"{result.mu.size} panels ({wing.num_chordwise} per side x {wing.num_spanwise} spanwise), {seconds:.2f} s")
+        print(f"  CL     = {result.CL: .5f}   (pressure; Kutta-Joukowski {result.CL_kutta_joukowski: .5f})")
+        print(f"  CDi    = {result.CDi: .6f}  (Trefftz plane; pressure-integrated {result.CD_pressure: .6f})")
+        print(f"  CM     = {result.CM: .5f}   (nose-up, about the pitch axis at {args.pitch_axis:g} c)")
+        for path in written:
+            print(f"  wrote {path}")
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (subcommands registered here)."""
+    parser = argparse.ArgumentParser(prog="tbem", description="Unsteady BEM for flapping-wing propulsors.")
+    parser.add_argument("--version", action="version", version=f"tbem {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    _add_steady(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI and return its exit status."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse exits 2 on usage errors, 0 on --help
+        return int(exc.code or 0)
+    try:
+        return args.handler(args)
+    except InputError as exc:
+        print(f"tbem: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

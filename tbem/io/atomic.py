@@ -1,0 +1,46 @@
+"""Atomic file output: a reader never sees a half-written file.
+
+Each writer produces a temporary file in the destination folder and renames it over the target
+with :func:`os.replace` (atomic on POSIX and Windows for paths on one file system). An
+interrupted run therefore leaves either the previous complete file or none, plus at most a
+``*.tmp-*`` leftover that no reader opens.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+from pathlib import Path
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike):
+    """Yield a temporary path next to ``path`` (same suffix); rename it onto ``path`` on success.
+
+    The temporary file is removed if the body raises.
+    """
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.tmp-", suffix=target.suffix, dir=target.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def write_text(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` to ``path`` atomically (UTF-8) and return the path."""
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    return Path(path)
+
+
+def write_json(path: str | os.PathLike, data) -> Path:
+    """Write ``data`` as indented JSON to ``path`` atomically and return the path."""
+    return write_text(path, json.dumps(data, indent=2, sort_keys=False) + "\n")

@@ -1,0 +1,71 @@
+"""The one place that initialises Taichi.
+
+``init`` is called by entry points (the CLI, benchmarks, study scripts) and by the test
+fixtures, never at import (PLATFORM.md: one ``ti.init`` per process; a second one resets the
+runtime). Library code only calls :func:`require_initialized`, which refuses to run a kernel in a
+runtime that Taichi would otherwise auto-initialise in float32.
+
+Worker processes (sweeps) must be started with the *spawn* method and each call ``init`` with
+``threads=1``: forking after ``ti.init`` hangs the child, and two Python threads in one Taichi
+process crash it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+
+# Taichi prints a banner to stdout at import; tbem's stdout carries results (``--json``), so the
+# banner is off unless the user asks for it.
+os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
+
+import taichi as ti  # noqa: E402
+from taichi.lang import impl
+
+ARCHES = {"cpu": "cpu", "cuda": "cuda", "gpu": "gpu", "vulkan": "vulkan"}
+
+
+def is_initialized() -> bool:
+    """Whether Taichi has a live runtime in this process."""
+    return impl.get_runtime().prog is not None
+
+
+def init(arch: str = "cpu", threads: int | None = None, *, offline_cache: bool = True) -> None:
+    """Initialise Taichi in float64 for tbem's kernels (idempotent within a process).
+
+    Parameters
+    ----------
+    arch : {"cpu", "cuda", "gpu", "vulkan"}
+        Taichi backend; the same kernels run on each.
+    threads : int or None
+        CPU threads (``cpu_max_num_threads``); None uses all cores, or ``TBEM_THREADS`` if set.
+    offline_cache : bool
+        Keep compiled kernels on disk between processes (about 0.5 s per start instead of ~5 s).
+    """
+    if arch not in ARCHES:
+        raise ValueError(f"arch = {arch!r} is unknown: choose one of {sorted(ARCHES)}")
+    if is_initialized():
+        if impl.get_runtime().default_fp != ti.f64:
+            raise RuntimeError("Taichi was initialised elsewhere without default_fp=ti.f64; tbem needs float64")
+        return
+    if threads is None and os.environ.get("TBEM_THREADS"):
+        threads = int(os.environ["TBEM_THREADS"])
+    kwargs = {"default_fp": ti.f64, "offline_cache": offline_cache, "log_level": ti.WARN}
+    if threads is not None:
+        if threads < 1:
+            raise ValueError(f"threads = {threads} is invalid: it must be >= 1")
+        kwargs["cpu_max_num_threads"] = int(threads)
+    with contextlib.redirect_stdout(sys.stderr):  # "[Taichi] Starting on arch=..." is a log line
+        ti.init(arch=getattr(ti, ARCHES[arch]), **kwargs)
+
+
+def require_initialized() -> None:
+    """Raise a clear error unless Taichi runs in float64 (see :func:`init`)."""
+    if not is_initialized():
+        raise RuntimeError(
+            "Taichi is not initialised: call tbem.kernels.init() once in your entry point "
+            "(or use the NumPy reference backend)"
+        )
+    if impl.get_runtime().default_fp != ti.f64:
+        raise RuntimeError("Taichi runs with default_fp != f64; call tbem.kernels.init() before any other ti.init")

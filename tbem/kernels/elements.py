@@ -1,0 +1,268 @@
+"""Taichi building blocks: one ``@ti.func`` per physical element, float64, written once.
+
+Every function here takes the receiver point ``p`` and the element's geometry as ``ti.math``
+vectors and returns the influence of a **unit** strength element. Conventions (METHOD.md §3):
+
+* quad corners ``x1..x4`` counter-clockwise about the unit normal ``n`` (into the fluid);
+* doublet potential ``phi = mu Omega / (4 pi)`` with the signed solid angle ``Omega > 0`` on the
+  ``+n`` side (so a closed outward-normal surface gives ``sum = -1`` at an interior point);
+* source potential ``phi = -(sigma / 4 pi) int dS / r``;
+* a doublet panel equals a vortex ring of circulation ``mu`` on its edges, turning clockwise
+  seen from ``+n``: ``u = -mu sum_edges K(a -> b)`` with ``K`` the unit segment law below.
+
+No fields, no ``ti.init``, no imports from the rest of tbem (kernels know panels, not wings).
+The pure-NumPy twin of every function lives in :mod:`tbem.kernels.reference`.
+"""
+
+
+import math  # no "from __future__ import annotations": taichi reads annotations at definition
+
+import taichi as ti
+
+INV_4PI = 1.0 / (4.0 * math.pi)
+vec3 = ti.math.vec3
+
+
+@ti.func
+def _inv(length: ti.f64) -> ti.f64:
+    """1/length, finite at 0 (the vector it scales is then the zero vector)."""
+    return 1.0 / ti.max(length, 1e-300)
+
+
+@ti.func
+def triangle_solid_angle_terms(r1: vec3, r2: vec3, r3: vec3, l1: ti.f64, l2: ti.f64, l3: ti.f64) -> ti.math.vec2:
+    """Numerator and denominator of tan(Omega/2) of a triangle seen from p, ``r_k = p - x_k``.
+
+    van Oosterom & Strackee (1983), IEEE Trans. BME 30:125:
+    ``N = r1·(r2 x r3)``, ``D = l1 l2 l3 + (r1·r2) l3 + (r1·r3) l2 + (r2·r3) l1``, and
+    ``Omega = 2 atan2(N, D)`` for vertices counter-clockwise about the normal.
+    """
+    num = r1.dot(r2.cross(r3))
+    den = l1 * l2 * l3 + r1.dot(r2) * l3 + r1.dot(r3) * l2 + r2.dot(r3) * l1
+    return ti.math.vec2(num, den)
+
+
+@ti.func
+def quad_solid_angle_rel(r1: vec3, r2: vec3, r3: vec3, r4: vec3, l1: ti.f64, l2: ti.f64, l3: ti.f64,
+                         l4: ti.f64) -> ti.f64:
+    """Signed solid angle [sr] of a quad from the corner offsets ``r_k = p - x_k`` and ``l_k = |r_k|``.
+
+    The quad is split into (x1,x2,x3) + (x1,x3,x4). The two half-angles are added as one complex
+    product, ``atan2(n1 d2 + n2 d1, d1 d2 - n1 n2)``, which saves one ``atan2`` (the kernel's
+    bottleneck, PLATFORM.md); the branch is restored from the signs of the two numerators, so
+    the result equals the sum of the two triangle solid angles everywhere off the panel (on the
+    panel itself the solver sets the self-influence).
+    """
+    a = triangle_solid_angle_terms(r1, r2, r3, l1, l2, l3)
+    b = triangle_solid_angle_terms(r1, r3, r4, l1, l3, l4)
+    half = ti.atan2(a[0] * b[1] + b[0] * a[1], a[1] * b[1] - a[0] * b[0])
+    # The product form returns the sum of the half-angles modulo 2 pi. The sum leaves (-pi, pi]
+    # only when both half-angles have the same sign (a point inside the fold of a warped quad).
+    if a[0] > 0.0 and b[0] > 0.0 and half < 0.0:
+        half += 2.0 * math.pi
+    elif a[0] < 0.0 and b[0] < 0.0 and half > 0.0:
+        half -= 2.0 * math.pi
+    return 2.0 * half
+
+
+@ti.func
+def quad_solid_angle(p: vec3, x1: vec3, x2: vec3, x3: vec3, x4: vec3) -> ti.f64:
+    """Signed solid angle [sr] of the quad (x1, x2, x3, x4) seen from p (> 0 on the +n side)."""
+    r1 = p - x1
+    r2 = p - x2
+    r3 = p - x3
+    r4 = p - x4
+    return quad_solid_angle_rel(r1, r2, r3, r4, r1.norm(), r2.norm(), r3.norm(), r4.norm())
+
+
+@ti.func
+def doublet_quad_potential(p: vec3, x1: vec3, x2: vec3, x3: vec3, x4: vec3) -> ti.f64:
+    """Potential at p of a unit doublet quad, ``Omega / (4 pi)`` (exact, true corners). [-]"""
+    return INV_4PI * quad_solid_angle(p, x1, x2, x3, x4)
+
+
+@ti.func
+def _edge_log(la: ti.f64, lb: ti.f64, d: ti.f64) -> ti.f64:
+    """``L_e = ln((r_a + r_b + d)/(r_a + r_b - d))``; 0 for a degenerate edge or a point on it.
+
+    On the edge segment itself the logarithm diverges but its weight (s_e in the potential, the
+    in-plane normal in the velocity) makes the finite limit 0 the right value to return.
+    """
+    out = 0.0
+    if d > 1e-300 and la + lb - d > 1e-14 * d:
+        out = ti.log((la + lb + d) / (la + lb - d))
+    return out
+
+
+@ti.func
+def source_quad_terms(p: vec3, q1: vec3, q2: vec3, q3: vec3, q4: vec3, n: vec3) -> ti.math.vec4:
+    """Parts of the flat source quad potential: ``(sum_e s_e L_e, Omega', z, 0)``.
+
+    The four corner distances are computed once and shared by the edge logarithms and the solid
+    angle; see :func:`source_quad_integral` for the formulas.
+    """
+    r1 = p - q1
+    r2 = p - q2
+    r3 = p - q3
+    r4 = p - q4
+    l1, l2, l3, l4 = r1.norm(), r2.norm(), r3.norm(), r4.norm()
+    omega = quad_solid_angle_rel(r1, r2, r3, r4, l1, l2, l3, l4)
+    acc = 0.0
+    rs = ti.Matrix.rows([r1, r2, r3, r4])
+    ls = ti.Vector([l1, l2, l3, l4])
+    for e in ti.static(range(4)):
+        ra = vec3(rs[e, 0], rs[e, 1], rs[e, 2])
+        rb = vec3(rs[(e + 1) % 4, 0], rs[(e + 1) % 4, 1], rs[(e + 1) % 4, 2])
+        edge = ra - rb  # q_b - q_a
+        d = edge.norm()
+        acc += edge.cross(ra).dot(n) * _inv(d) * _edge_log(ls[e], ls[(e + 1) % 4], d)
+    return ti.math.vec4(acc, omega, r1.dot(n), 0.0)
+
+
+@ti.func
+def source_quad_integral(p: vec3, q1: vec3, q2: vec3, q3: vec3, q4: vec3, n: vec3) -> ti.f64:
+    """``int dS / r`` over the flat quad q1..q4 (projected corners) with unit normal n. [m]
+
+    Katz & Plotkin (2001) eq. 10.89 written orientation-free (METHOD.md §3):
+    ``sum_e s_e L_e - z Omega'``, with ``s_e = ((q_b - q_a) x (p - q_a))·n / d_e`` the signed
+    in-plane distance (> 0 inside), ``z = (p - q1)·n`` and ``Omega'`` the solid angle of the
+    flat panel (RC6: not of the true corners).
+    """
+    t = source_quad_terms(p, q1, q2, q3, q4, n)
+    return t[0] - t[2] * t[1]
+
+
+@ti.func
+def source_quad_potential(p: vec3, q1: vec3, q2: vec3, q3: vec3, q4: vec3, n: vec3) -> ti.f64:
+    """Potential at p of a unit source on the flat quad q1..q4, ``-(1/4 pi) int dS/r``. [m]"""
+    return -INV_4PI * source_quad_integral(p, q1, q2, q3, q4, n)
+
+
+@ti.func
+def source_quad_velocity(p: vec3, q1: vec3, q2: vec3, q3: vec3, q4: vec3, n: vec3) -> vec3:
+    """Velocity at p of a unit source on the flat quad, ``(1/4 pi)[sum_e L_e nu_e + Omega' n]``. [-]
+
+    ``nu_e = (q_b - q_a) x n / d_e`` is the outward in-plane normal of edge e [KP §10.4.1].
+    """
+    r1 = p - q1
+    r2 = p - q2
+    r3 = p - q3
+    r4 = p - q4
+    l1, l2, l3, l4 = r1.norm(), r2.norm(), r3.norm(), r4.norm()
+    acc = quad_solid_angle_rel(r1, r2, r3, r4, l1, l2, l3, l4) * n
+    rs = ti.Matrix.rows([r1, r2, r3, r4])
+    ls = ti.Vector([l1, l2, l3, l4])
+    for e in ti.static(range(4)):
+        ra = vec3(rs[e, 0], rs[e, 1], rs[e, 2])
+        rb = vec3(rs[(e + 1) % 4, 0], rs[(e + 1) % 4, 1], rs[(e + 1) % 4, 2])
+        edge = ra - rb
+        d = edge.norm()
+        acc += (_edge_log(ls[e], ls[(e + 1) % 4], d) * _inv(d)) * edge.cross(n)
+    return INV_4PI * acc
+
+
+@ti.func
+def _core_denominator(cross2: ti.f64, r02: ti.f64, core_radius: ti.f64, core_model: ti.template(),
+                      core_exponent: ti.f64) -> ti.f64:
+    """``|r1 x r2|²`` regularised by the core model (compile-time choice; METHOD.md §5.3)."""
+    den = cross2
+    if ti.static(core_model == 1):  # Vatistas of order n
+        c2 = core_radius * core_radius * r02
+        if core_exponent == 2.0:
+            den = ti.sqrt(cross2 * cross2 + c2 * c2)
+        elif core_exponent == 1.0:
+            den = cross2 + c2
+        else:
+            # (a^n + b^n)^(1/n) = max (1 + (min/max)^n)^(1/n): no overflow for large n.
+            big = ti.max(cross2, c2)
+            if big > 0.0:
+                den = big * ti.pow(1.0 + ti.pow(ti.min(cross2, c2) / big, core_exponent), 1.0 / core_exponent)
+    elif ti.static(core_model == 2):  # Rankine
+        den = ti.max(cross2, core_radius * core_radius * r02)
+    return den
+
+
+@ti.func
+def segment_velocity_rel(ra: vec3, rb: vec3, ia: ti.f64, ib: ti.f64, core_radius: ti.f64,
+                         core_model: ti.template(), core_exponent: ti.f64) -> vec3:
+    """Unit-circulation Biot-Savart velocity of segment a->b from ``r_a = p - x_a``, ``r_b``, and
+    the inverse lengths ``ia = 1/|r_a|``, ``ib = 1/|r_b|`` (shared by the edges of a ring). [1/m]
+
+    ``u = (1/4 pi) (r_a x r_b) r0·(r_a/|r_a| - r_b/|r_b|) / |r_a x r_b|²`` with r0 = x_b - x_a
+    [KP eq. 2.72], the denominator regularised by the core model.
+    """
+    cr = ra.cross(rb)
+    cross2 = cr.dot(cr)
+    r0 = ra - rb
+    r02 = r0.dot(r0)
+    den = _core_denominator(cross2, r02, core_radius, core_model, core_exponent)
+    out = vec3(0.0, 0.0, 0.0)
+    # Singular law on the segment line (and a zero-length segment): the principal value is 0.
+    if den > 1e-24 * r02 * r02:
+        out = (INV_4PI * r0.dot(ra * ia - rb * ib) / den) * cr
+    return out
+
+
+@ti.func
+def vortex_segment_velocity(p: vec3, xa: vec3, xb: vec3, core_radius: ti.f64, core_model: ti.template(),
+                            core_exponent: ti.f64) -> vec3:
+    """Velocity at p of a straight vortex segment a->b of unit circulation (Biot-Savart). [1/m]
+
+    Core models (:mod:`tbem.kernels.core`): 0 none, 1 Vatistas of order ``core_exponent``,
+    2 Rankine.
+    """
+    ra = p - xa
+    rb = p - xb
+    return segment_velocity_rel(ra, rb, _inv(ra.norm()), _inv(rb.norm()), core_radius, core_model, core_exponent)
+
+
+@ti.func
+def doublet_quad_velocity(p: vec3, x1: vec3, x2: vec3, x3: vec3, x4: vec3, core_radius: ti.f64,
+                          core_model: ti.template(), core_exponent: ti.f64) -> vec3:
+    """Velocity at p of a unit doublet quad = its vortex ring, clockwise seen from +n. [1/m]
+
+    The ring runs over the true corners, so it is the exact gradient of
+    :func:`doublet_quad_potential` when the core is off. The four corner distances are shared
+    by the edges: 4 square roots and 8 divisions a pair.
+    """
+    r1 = p - x1
+    r2 = p - x2
+    r3 = p - x3
+    r4 = p - x4
+    i1, i2, i3, i4 = _inv(r1.norm()), _inv(r2.norm()), _inv(r3.norm()), _inv(r4.norm())
+    u = segment_velocity_rel(r1, r2, i1, i2, core_radius, core_model, core_exponent)
+    u += segment_velocity_rel(r2, r3, i2, i3, core_radius, core_model, core_exponent)
+    u += segment_velocity_rel(r3, r4, i3, i4, core_radius, core_model, core_exponent)
+    u += segment_velocity_rel(r4, r1, i4, i1, core_radius, core_model, core_exponent)
+    return -u
+
+
+@ti.func
+def point_source_potential(p: vec3, c: vec3, area: ti.f64) -> ti.f64:
+    """Far-field potential of a unit source panel of area A at c: ``-A / (4 pi r)``. [m]"""
+    return -INV_4PI * area / (p - c).norm()
+
+
+@ti.func
+def point_source_velocity(p: vec3, c: vec3, area: ti.f64) -> vec3:
+    """Far-field velocity of a unit source panel: ``A r / (4 pi r³)``. [-]"""
+    r = p - c
+    rn = r.norm()
+    return (INV_4PI * area / (rn * rn * rn)) * r
+
+
+@ti.func
+def point_doublet_potential(p: vec3, c: vec3, n: vec3, area: ti.f64) -> ti.f64:
+    """Far-field potential of a unit doublet panel: ``A n·r / (4 pi r³)``. [-]"""
+    r = p - c
+    rn = r.norm()
+    return INV_4PI * area * n.dot(r) / (rn * rn * rn)
+
+
+@ti.func
+def point_doublet_velocity(p: vec3, c: vec3, n: vec3, area: ti.f64) -> vec3:
+    """Far-field velocity of a unit doublet panel: ``(A/4 pi)[n/r³ - 3 (n·r) r / r⁵]``. [1/m]"""
+    r = p - c
+    r2 = r.dot(r)
+    inv3 = 1.0 / (r2 * ti.sqrt(r2))
+    return (INV_4PI * area * inv3) * (n - (3.0 * n.dot(r) / r2) * r)

@@ -1,0 +1,341 @@
+"""Thin Taichi kernels over :mod:`tbem.kernels.elements`, with NumPy-in / NumPy-out wrappers.
+
+Naming (CONVENTIONS.md §2.2): ``*_matrix`` returns the (M, N) influence of unit-strength
+panels at M receivers; a bare name returns the sum over panels weighted by their strengths.
+The receivers are rows, the panels columns. Every wrapper has a twin of the same name and
+signature in :mod:`tbem.kernels.reference` (pure NumPy), and the tests keep them in parity.
+
+Far field: with ``far_field_factor = R`` a panel whose area centroid is farther than
+``R * diameter`` from the receiver is replaced by its point source / point doublet
+(:mod:`tbem.kernels.panels` defines both lengths). ``None`` (the default) keeps every
+evaluation exact. Per-panel errors at the switch distance are measured in
+``tests/test_kernels_analytic.py``: below 1e-3 of the point-form magnitude for flat panels at
+``FAR_FIELD_FACTOR_POTENTIAL`` = 15 (potentials) and ``FAR_FIELD_FACTOR_VELOCITY`` = 25
+(velocities), see :mod:`tbem.kernels.panels` (review correction RC4).
+
+Every kernel is a per-receiver loop (each output written by one iteration), so results are
+bitwise reproducible across runs and thread counts (PLATFORM.md). ``ti.init`` must have been
+called with ``default_fp=ti.f64`` (see :mod:`tbem.kernels.backend`); the wrappers check it.
+"""
+
+
+import numpy as np
+import taichi as ti
+
+from tbem.kernels import backend
+from tbem.kernels.core import NO_CORE, VortexCore
+from tbem.kernels.elements import (
+    doublet_quad_potential,
+    doublet_quad_velocity,
+    point_doublet_potential,
+    point_doublet_velocity,
+    point_source_potential,
+    point_source_velocity,
+    source_quad_potential,
+    source_quad_velocity,
+    vortex_segment_velocity,
+    vec3,
+)
+from tbem.kernels.panels import PanelSet, as_points, as_strengths
+
+nd1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
+nd2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
+nd3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
+
+
+@ti.func
+def _v(a: ti.template(), i):
+    return vec3(a[i, 0], a[i, 1], a[i, 2])
+
+
+@ti.func
+def _corner(a: ti.template(), j, k):
+    return vec3(a[j, k, 0], a[j, k, 1], a[j, k, 2])
+
+
+@ti.func
+def _is_far(p, j, ac: ti.template(), diam: ti.template(), far2: ti.f64) -> ti.i32:
+    r = p - _v(ac, j)
+    return r.dot(r) > far2 * diam[j] * diam[j]
+
+
+@ti.func
+def _doublet_phi(p, j, corners: ti.template(), ac: ti.template(), nrm: ti.template(),
+                 area: ti.template(), diam: ti.template(), far2: ti.f64, use_far: ti.template()) -> ti.f64:
+    out = 0.0
+    if ti.static(use_far) and _is_far(p, j, ac, diam, far2):
+        out = point_doublet_potential(p, _v(ac, j), _v(nrm, j), area[j])
+    else:
+        out = doublet_quad_potential(p, _corner(corners, j, 0), _corner(corners, j, 1),
+                                     _corner(corners, j, 2), _corner(corners, j, 3))
+    return out
+
+
+@ti.func
+def _source_phi(p, j, proj: ti.template(), ac: ti.template(), nrm: ti.template(),
+                area: ti.template(), diam: ti.template(), far2: ti.f64, use_far: ti.template()) -> ti.f64:
+    out = 0.0
+    if ti.static(use_far) and _is_far(p, j, ac, diam, far2):
+        out = point_source_potential(p, _v(ac, j), area[j])
+    else:
+        out = source_quad_potential(p, _corner(proj, j, 0), _corner(proj, j, 1),
+                                    _corner(proj, j, 2), _corner(proj, j, 3), _v(nrm, j))
+    return out
+
+
+@ti.func
+def _doublet_u(p, j, corners: ti.template(), ac: ti.template(), nrm: ti.template(),
+               area: ti.template(), diam: ti.template(), far2: ti.f64, use_far: ti.template(),
+               rc: ti.f64, model: ti.template(), expo: ti.f64) -> vec3:
+    out = vec3(0.0, 0.0, 0.0)
+    if ti.static(use_far) and _is_far(p, j, ac, diam, far2):
+        out = point_doublet_velocity(p, _v(ac, j), _v(nrm, j), area[j])
+    else:
+        out = doublet_quad_velocity(p, _corner(corners, j, 0), _corner(corners, j, 1),
+                                    _corner(corners, j, 2), _corner(corners, j, 3), rc, model, expo)
+    return out
+
+
+@ti.func
+def _source_u(p, j, proj: ti.template(), ac: ti.template(), nrm: ti.template(),
+              area: ti.template(), diam: ti.template(), far2: ti.f64, use_far: ti.template()) -> vec3:
+    out = vec3(0.0, 0.0, 0.0)
+    if ti.static(use_far) and _is_far(p, j, ac, diam, far2):
+        out = point_source_velocity(p, _v(ac, j), area[j])
+    else:
+        out = source_quad_velocity(p, _corner(proj, j, 0), _corner(proj, j, 1),
+                                   _corner(proj, j, 2), _corner(proj, j, 3), _v(nrm, j))
+    return out
+
+
+@ti.kernel
+def _k_doublet_potential_matrix(pts: nd2, corners: nd3, ac: nd2, nrm: nd2, area: nd1, diam: nd1,
+                                far2: ti.f64, use_far: ti.template(), out: nd2):
+    for i, j in ti.ndrange(pts.shape[0], corners.shape[0]):
+        out[i, j] = _doublet_phi(_v(pts, i), j, corners, ac, nrm, area, diam, far2, use_far)
+
+
+@ti.kernel
+def _k_source_potential_matrix(pts: nd2, proj: nd3, ac: nd2, nrm: nd2, area: nd1, diam: nd1,
+                               far2: ti.f64, use_far: ti.template(), out: nd2):
+    for i, j in ti.ndrange(pts.shape[0], proj.shape[0]):
+        out[i, j] = _source_phi(_v(pts, i), j, proj, ac, nrm, area, diam, far2, use_far)
+
+
+@ti.kernel
+def _k_doublet_potential(pts: nd2, corners: nd3, ac: nd2, nrm: nd2, area: nd1, diam: nd1,
+                         mu: nd1, far2: ti.f64, use_far: ti.template(), out: nd1):
+    for i in range(pts.shape[0]):
+        p = _v(pts, i)
+        acc = 0.0
+        for j in range(corners.shape[0]):
+            acc += mu[j] * _doublet_phi(p, j, corners, ac, nrm, area, diam, far2, use_far)
+        out[i] = acc
+
+
+@ti.kernel
+def _k_source_potential(pts: nd2, proj: nd3, ac: nd2, nrm: nd2, area: nd1, diam: nd1,
+                        sigma: nd1, far2: ti.f64, use_far: ti.template(), out: nd1):
+    for i in range(pts.shape[0]):
+        p = _v(pts, i)
+        acc = 0.0
+        for j in range(proj.shape[0]):
+            acc += sigma[j] * _source_phi(p, j, proj, ac, nrm, area, diam, far2, use_far)
+        out[i] = acc
+
+
+@ti.kernel
+def _k_doublet_velocity(pts: nd2, corners: nd3, ac: nd2, nrm: nd2, area: nd1, diam: nd1,
+                        mu: nd1, far2: ti.f64, use_far: ti.template(), rc: ti.f64, model: ti.template(), expo: ti.f64, out: nd2):
+    for i in range(pts.shape[0]):
+        p = _v(pts, i)
+        acc = vec3(0.0, 0.0, 0.0)
+        for j in range(corners.shape[0]):
+            acc += mu[j] * _doublet_u(p, j, corners, ac, nrm, area, diam, far2, use_far, rc, model, expo)
+        for k in ti.static(range(3)):
+            out[i, k] = acc[k]
+
+
+@ti.kernel
+def _k_source_velocity(pts: nd2, proj: nd3, ac: nd2, nrm: nd2, area: nd1, diam: nd1,
+                       sigma: nd1, far2: ti.f64, use_far: ti.template(), out: nd2):
+    for i in range(pts.shape[0]):
+        p = _v(pts, i)
+        acc = vec3(0.0, 0.0, 0.0)
+        for j in range(proj.shape[0]):
+            acc += sigma[j] * _source_u(p, j, proj, ac, nrm, area, diam, far2, use_far)
+        for k in ti.static(range(3)):
+            out[i, k] = acc[k]
+
+
+@ti.kernel
+def _k_segment_velocity(pts: nd2, xa: nd2, xb: nd2, gamma: nd1, rc: ti.f64, model: ti.template(),
+                        expo: ti.f64, out: nd2):
+    for i in range(pts.shape[0]):
+        p = _v(pts, i)
+        acc = vec3(0.0, 0.0, 0.0)
+        for s in range(xa.shape[0]):
+            acc += gamma[s] * vortex_segment_velocity(p, _v(xa, s), _v(xb, s), rc, model, expo)
+        for k in ti.static(range(3)):
+            out[i, k] = acc[k]
+
+
+def _far(far_field_factor: float | None) -> tuple[float, bool]:
+    """(R², use_far) for the kernels; the flag compiles the far-field test out of exact runs."""
+    if far_field_factor is None:
+        return 0.0, False
+    if not (np.isfinite(far_field_factor) and far_field_factor > 1.0):
+        raise ValueError(f"far_field_factor = {far_field_factor!r} is invalid: it must be None or a finite number > 1")
+    return float(far_field_factor) ** 2, True
+
+
+def doublet_potential_matrix(points, panels: PanelSet, *, far_field_factor=None) -> np.ndarray:
+    """Potential at each receiver of each unit doublet panel, ``Omega_j(p_i) / (4 pi)``.
+
+    Parameters
+    ----------
+    points : array_like of shape (M, 3)
+        Receivers. [m]
+    panels : PanelSet
+        N doublet panels.
+    far_field_factor : float or None
+        Point-doublet form beyond this many panel diameters; None keeps it exact.
+
+    Returns
+    -------
+    ndarray of shape (M, N)
+        Influence coefficients C_ij [-] (METHOD.md §3; the self-influence -1/2 is set by the solver).
+    """
+    backend.require_initialized()
+    pts = as_points(points)
+    out = np.empty((pts.shape[0], panels.num_panels))
+    if out.size:
+        _k_doublet_potential_matrix(pts, panels.corners, panels.area_centroid, panels.normal, panels.area,
+                                    panels.diameter, *_far(far_field_factor), out)
+    return out
+
+
+def source_potential_matrix(points, panels: PanelSet, *, far_field_factor=None) -> np.ndarray:
+    """Potential at each receiver of each unit source panel, ``-(1/4 pi) int_j dS / r``.
+
+    Parameters
+    ----------
+    points : array_like of shape (M, 3)
+        Receivers. [m]
+    panels : PanelSet
+        N source panels (integrated over their projected flat quads, RC6).
+    far_field_factor : float or None
+        Point-source form beyond this many panel diameters; None keeps it exact.
+
+    Returns
+    -------
+    ndarray of shape (M, N)
+        Influence coefficients B_ij. [m]
+    """
+    backend.require_initialized()
+    pts = as_points(points)
+    out = np.empty((pts.shape[0], panels.num_panels))
+    if out.size:
+        _k_source_potential_matrix(pts, panels.projected, panels.area_centroid, panels.normal, panels.area,
+                                   panels.diameter, *_far(far_field_factor), out)
+    return out
+
+
+def doublet_potential(points, panels: PanelSet, mu, *, far_field_factor=None) -> np.ndarray:
+    """Potential at each receiver of doublet panels of strengths ``mu`` [m²/s]; shape (M,). [m²/s]"""
+    backend.require_initialized()
+    pts = as_points(points)
+    mu = as_strengths(mu, panels.num_panels, "mu")
+    out = np.zeros(pts.shape[0])
+    if out.size and mu.size:
+        _k_doublet_potential(pts, panels.corners, panels.area_centroid, panels.normal, panels.area,
+                             panels.diameter, mu, *_far(far_field_factor), out)
+    return out
+
+
+def source_potential(points, panels: PanelSet, sigma, *, far_field_factor=None) -> np.ndarray:
+    """Potential at each receiver of source panels of strengths ``sigma`` [m/s]; shape (M,). [m²/s]"""
+    backend.require_initialized()
+    pts = as_points(points)
+    sigma = as_strengths(sigma, panels.num_panels, "sigma")
+    out = np.zeros(pts.shape[0])
+    if out.size and sigma.size:
+        _k_source_potential(pts, panels.projected, panels.area_centroid, panels.normal, panels.area,
+                            panels.diameter, sigma, *_far(far_field_factor), out)
+    return out
+
+
+def doublet_velocity(points, panels: PanelSet, mu, *, core: VortexCore = NO_CORE, far_field_factor=None) -> np.ndarray:
+    """Velocity at each receiver of doublet panels = vortex rings of circulation ``mu``.
+
+    Parameters
+    ----------
+    points : array_like of shape (M, 3)
+        Receivers. [m]
+    panels : PanelSet
+        N doublet panels; each ring runs over the true corners, clockwise seen from +n.
+    mu : array_like of shape (N,)
+        Doublet strengths = ring circulations. [m²/s]
+    core : VortexCore
+        Desingularisation of the segments (none by default).
+    far_field_factor : float or None
+        Point-doublet form beyond this many panel diameters; None keeps it exact.
+
+    Returns
+    -------
+    ndarray of shape (M, 3)
+        Induced velocity. [m/s]
+    """
+    backend.require_initialized()
+    pts = as_points(points)
+    mu = as_strengths(mu, panels.num_panels, "mu")
+    out = np.zeros((pts.shape[0], 3))
+    if out.size and mu.size:
+        _k_doublet_velocity(pts, panels.corners, panels.area_centroid, panels.normal, panels.area,
+                            panels.diameter, mu, *_far(far_field_factor), float(core.radius), core.code,
+                            float(core.exponent), out)
+    return out
+
+
+def source_velocity(points, panels: PanelSet, sigma, *, far_field_factor=None) -> np.ndarray:
+    """Velocity at each receiver of flat source panels of strengths ``sigma`` [m/s]; shape (M, 3). [m/s]"""
+    backend.require_initialized()
+    pts = as_points(points)
+    sigma = as_strengths(sigma, panels.num_panels, "sigma")
+    out = np.zeros((pts.shape[0], 3))
+    if out.size and sigma.size:
+        _k_source_velocity(pts, panels.projected, panels.area_centroid, panels.normal, panels.area,
+                           panels.diameter, sigma, *_far(far_field_factor), out)
+    return out
+
+
+def segment_velocity(points, starts, ends, gamma, *, core: VortexCore = NO_CORE) -> np.ndarray:
+    """Velocity at each receiver of straight vortex segments start->end of circulation ``gamma``.
+
+    Parameters
+    ----------
+    points : array_like of shape (M, 3)
+        Receivers. [m]
+    starts, ends : array_like of shape (S, 3)
+        Segment end points; the circulation turns right-handed about start->end. [m]
+    gamma : array_like of shape (S,)
+        Circulations. [m²/s]
+    core : VortexCore
+        Desingularisation (none by default).
+
+    Returns
+    -------
+    ndarray of shape (M, 3)
+        Induced velocity. [m/s]
+    """
+    backend.require_initialized()
+    pts = as_points(points)
+    xa = as_points(starts)
+    xb = as_points(ends)
+    if xa.shape != xb.shape:
+        raise ValueError(f"starts {xa.shape} and ends {xb.shape} must have the same shape")
+    gamma = as_strengths(gamma, xa.shape[0], "gamma")
+    out = np.zeros((pts.shape[0], 3))
+    if out.size and gamma.size:
+        _k_segment_velocity(pts, xa, xb, gamma, float(core.radius), core.code, float(core.exponent), out)
+    return out

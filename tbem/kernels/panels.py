@@ -1,0 +1,142 @@
+"""Panel sets: the per-panel geometry that every influence kernel consumes.
+
+A panel is a quadrilateral given by four corners ``P1..P4`` ordered counter-clockwise about its
+unit normal ``n`` (right-hand rule), so that the vector area ``a = 1/2 (P3 - P1) x (P4 - P2)``
+points along ``n``. Degenerate quads (two coincident corners, e.g. at the poles of a sphere)
+are allowed. Lengths are in metres; nothing here knows about wings.
+
+Definitions used by the kernels (METHOD.md §2-§3, review corrections RC4 and RC6):
+
+* ``centroid``: the mean of the four corners, the collocation point [Hess & Smith 1967].
+* ``area_centroid``: the area-weighted centroid of the two triangles (P1,P2,P3), (P1,P3,P4).
+  The far-field expansions are taken about it: about the 4-node mean the far-field error
+  falls only like 1/R instead of 1/R² (RC4).
+* ``projected``: the corners projected onto the plane through ``centroid`` normal to ``n``;
+  the source kernel integrates over this flat panel (RC6).
+* ``diameter``: the longer of the two diagonals, ``max(|P3 - P1|, |P4 - P2|)``. The far-field
+  switch distance is ``far_field_factor * diameter``, measured from ``area_centroid``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Far-field switch factors (in panel diameters) at which the point forms are within 1e-3 of the
+#: exact panel influence, relative to the point-form magnitude, for flat panels of aspect ratio
+#: up to ~3 (measured in tests/test_kernels_analytic.py; review correction RC4). The error falls
+#: like 1/R² for flat panels and like 1/R for warped ones.
+FAR_FIELD_FACTOR_POTENTIAL = 15.0
+FAR_FIELD_FACTOR_VELOCITY = 25.0
+
+
+@dataclass(frozen=True)
+class PanelSet:
+    """Geometry of ``N`` quadrilateral panels, all arrays C-contiguous float64.
+
+    Attributes
+    ----------
+    corners : ndarray of shape (N, 4, 3)
+        True corners, counter-clockwise about ``normal``. [m]
+    projected : ndarray of shape (N, 4, 3)
+        Corners projected onto the mean plane of the panel. [m]
+    centroid : ndarray of shape (N, 3)
+        Mean of the four corners (collocation point). [m]
+    area_centroid : ndarray of shape (N, 3)
+        Area-weighted centroid, centre of the far-field expansions. [m]
+    normal : ndarray of shape (N, 3)
+        Unit normal along the vector area. [-]
+    area : ndarray of shape (N,)
+        ``|a|`` with ``a = 1/2 (P3 - P1) x (P4 - P2)``. [m²]
+    diameter : ndarray of shape (N,)
+        Longer diagonal, the length scale of the far-field switch. [m]
+    """
+
+    corners: np.ndarray
+    projected: np.ndarray
+    centroid: np.ndarray
+    area_centroid: np.ndarray
+    normal: np.ndarray
+    area: np.ndarray
+    diameter: np.ndarray
+
+    @property
+    def num_panels(self) -> int:
+        """Number of panels ``N``."""
+        return self.corners.shape[0]
+
+    @property
+    def vector_area(self) -> np.ndarray:
+        """Vector areas ``a = A n``, ndarray of shape (N, 3). [m²]"""
+        return self.normal * self.area[:, None]
+
+    @classmethod
+    def from_corners(cls, corners: np.ndarray) -> "PanelSet":
+        """Build the panel geometry from an (N, 4, 3) array of corners.
+
+        Parameters
+        ----------
+        corners : array_like of shape (N, 4, 3)
+            Corners P1..P4 of each panel, counter-clockwise about the intended normal. [m]
+
+        Raises
+        ------
+        ValueError
+            If the shape is wrong, a coordinate is not finite, or a panel has zero area.
+        """
+        corners = np.ascontiguousarray(corners, dtype=np.float64)
+        if corners.ndim != 3 or corners.shape[1:] != (4, 3):
+            raise ValueError(f"corners must have shape (N, 4, 3), got {corners.shape}")
+        if not np.all(np.isfinite(corners)):
+            raise ValueError("corners contain NaN or infinite coordinates")
+        p1, p2, p3, p4 = (corners[:, k] for k in range(4))
+        d13 = p3 - p1
+        d24 = p4 - p2
+        vector_area = 0.5 * np.cross(d13, d24)
+        area = np.linalg.norm(vector_area, axis=1)
+        if corners.shape[0] and np.min(area) <= 0.0:
+            bad = int(np.argmin(area))
+            raise ValueError(f"panel {bad} has zero area (corners {corners[bad].tolist()})")
+        normal = vector_area / area[:, None]
+        centroid = corners.mean(axis=1)
+        # Area-weighted centroid of the two triangles of the split used by the solid angle.
+        t1 = 0.5 * np.linalg.norm(np.cross(p2 - p1, p3 - p1), axis=1)
+        t2 = 0.5 * np.linalg.norm(np.cross(p3 - p1, p4 - p1), axis=1)
+        g1 = (p1 + p2 + p3) / 3.0
+        g2 = (p1 + p3 + p4) / 3.0
+        tsum = t1 + t2
+        area_centroid = (g1 * t1[:, None] + g2 * t2[:, None]) / tsum[:, None]
+        offset = np.einsum("nkc,nc->nk", corners - centroid[:, None, :], normal)
+        projected = corners - offset[:, :, None] * normal[:, None, :]
+        diameter = np.maximum(np.linalg.norm(d13, axis=1), np.linalg.norm(d24, axis=1))
+        return cls(
+            corners=corners,
+            projected=np.ascontiguousarray(projected),
+            centroid=np.ascontiguousarray(centroid),
+            area_centroid=np.ascontiguousarray(area_centroid),
+            normal=np.ascontiguousarray(normal),
+            area=np.ascontiguousarray(area),
+            diameter=np.ascontiguousarray(diameter),
+        )
+
+    def non_planarity(self) -> np.ndarray:
+        """Warp of each panel, ``max_k |(P_k - c)·n| / sqrt(A)``, ndarray of shape (N,). [-]"""
+        offset = np.einsum("nkc,nc->nk", self.corners - self.centroid[:, None, :], self.normal)
+        return np.max(np.abs(offset), axis=1) / np.sqrt(self.area)
+
+
+def as_points(points: np.ndarray) -> np.ndarray:
+    """Return ``points`` as a C-contiguous float64 array of shape (M, 3), or raise ValueError."""
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise ValueError(f"points must have shape (M, 3), got {pts.shape}")
+    return pts
+
+
+def as_strengths(values: np.ndarray, num: int, name: str) -> np.ndarray:
+    """Return per-element strengths as a contiguous float64 (num,) array, or raise ValueError."""
+    arr = np.ascontiguousarray(values, dtype=np.float64)
+    if arr.shape != (num,):
+        raise ValueError(f"{name} must have shape ({num},), got {arr.shape}")
+    return arr
