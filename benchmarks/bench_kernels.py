@@ -42,55 +42,49 @@ def _machine_rates(threads):
     """Independent div, sqrt and atan2 per second on all threads (Taichi, float64)."""
     import taichi as ti
 
-    n_items, n_iter = 1 << 16, 256
+    n_items, n_iter, chains = 1 << 14, 256, 16  # 16 independent chains: throughput, not latency
 
     @ti.kernel
     def k_div(x: ti.types.ndarray(dtype=ti.f64, ndim=1)):
         for i in range(x.shape[0]):
-            a, b, c, d = 1.0 + i * 1e-9, 1.5 + i * 1e-9, 2.0 + i * 1e-9, 2.5 + i * 1e-9
+            a = ti.Vector([1.0 + i * 1e-9 + k * 0.1 for k in ti.static(range(chains))])
             for _ in range(n_iter):
-                a = 1.000001 / a + 0.5
-                b = 1.000001 / b + 0.5
-                c = 1.000001 / c + 0.5
-                d = 1.000001 / d + 0.5
-            x[i] = a + b + c + d
+                for k in ti.static(range(chains)):
+                    a[k] = 1.000001 / a[k] + 0.5
+            x[i] = a.sum()
 
     @ti.kernel
     def k_sqrt(x: ti.types.ndarray(dtype=ti.f64, ndim=1)):
         for i in range(x.shape[0]):
-            a, b, c, d = 1.0 + i * 1e-9, 1.5 + i * 1e-9, 2.0 + i * 1e-9, 2.5 + i * 1e-9
+            a = ti.Vector([1.0 + i * 1e-9 + k * 0.1 for k in ti.static(range(chains))])
             for _ in range(n_iter):
-                a = ti.sqrt(a) + 0.5
-                b = ti.sqrt(b) + 0.5
-                c = ti.sqrt(c) + 0.5
-                d = ti.sqrt(d) + 0.5
-            x[i] = a + b + c + d
+                for k in ti.static(range(chains)):
+                    a[k] = ti.sqrt(a[k]) + 0.5
+            x[i] = a.sum()
 
     @ti.kernel
     def k_atan2(x: ti.types.ndarray(dtype=ti.f64, ndim=1)):
         for i in range(x.shape[0]):
-            a, b, c, d = 1.0 + i * 1e-9, 1.5 + i * 1e-9, 2.0 + i * 1e-9, 2.5 + i * 1e-9
+            a = ti.Vector([1.0 + i * 1e-9 + k * 0.1 for k in ti.static(range(chains))])
             for _ in range(n_iter):
-                a = ti.atan2(a, 1.3) + 0.5
-                b = ti.atan2(b, 1.3) + 0.5
-                c = ti.atan2(c, 1.3) + 0.5
-                d = ti.atan2(d, 1.3) + 0.5
-            x[i] = a + b + c + d
+                for k in ti.static(range(chains)):
+                    a[k] = ti.atan2(a[k], 1.3) + 0.5
+            x[i] = a.sum()
 
     x = np.zeros(n_items)
     rates = {}
     for name, kernel in (("div", k_div), ("sqrt", k_sqrt), ("atan2", k_atan2)):
         kernel(x)
-        rates[name] = 4 * n_items * n_iter / _best(lambda: kernel(x), 3)
+        rates[name] = chains * n_items * n_iter / _best(lambda: kernel(x), 3)
     return rates
 
 
 # Per-pair operation counts of the Taichi elements (see tbem/kernels/elements.py).
 OPS = {
     "doublet_potential_matrix": {"atan2": 1, "sqrt": 4, "div": 0},
-    "source_potential_matrix": {"atan2": 1, "sqrt": 8, "div": 8},
+    "source_potential_matrix": {"atan2": 1, "sqrt": 8, "div": 8},  # + 4 log, not counted
     "doublet_velocity": {"atan2": 0, "sqrt": 4, "div": 8},
-    "source_velocity": {"atan2": 1, "sqrt": 8, "div": 8},
+    "source_velocity": {"atan2": 1, "sqrt": 8, "div": 8},  # + 4 log, not counted
     "segment_velocity": {"atan2": 0, "sqrt": 2, "div": 3},
 }
 

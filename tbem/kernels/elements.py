@@ -196,11 +196,11 @@ def segment_velocity_rel(ra: vec3, rb: vec3, ia: ti.f64, ib: ti.f64, core_radius
     r0 = ra - rb
     r02 = r0.dot(r0)
     den = _core_denominator(cross2, r02, core_radius, core_model, core_exponent)
-    out = vec3(0.0, 0.0, 0.0)
     # Singular law on the segment line (and a zero-length segment): the principal value is 0.
-    if den > 1e-24 * r02 * r02:
-        out = (INV_4PI * r0.dot(ra * ia - rb * ib) / den) * cr
-    return out
+    # Branch-free: both sides are computed and selected, which keeps the inner loop straight.
+    floor = 1e-24 * r02 * r02
+    scale = INV_4PI * r0.dot(ra * ia - rb * ib) / ti.max(den, floor + 1e-300)
+    return ti.select(den > floor, scale, 0.0) * cr
 
 
 @ti.func

@@ -43,139 +43,134 @@ nd2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
 nd3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
 
 
+# Rows of PanelSet.table (structure of arrays, one column per panel).
+_CORNERS, _PROJECTED, _CENTROID, _NORMAL, _AREA, _DIAMETER = 0, 12, 24, 27, 30, 31
+
+
 @ti.func
 def _v(a: ti.template(), i):
+    """Row i of an (M, 3) ndarray as a vector."""
     return vec3(a[i, 0], a[i, 1], a[i, 2])
 
 
 @ti.func
-def _corner(a: ti.template(), j, k):
-    return vec3(a[j, k, 0], a[j, k, 1], a[j, k, 2])
+def _col(t: ti.template(), row: ti.template(), j):
+    """Rows row..row+2 of column j of a panel table as a vector."""
+    return vec3(t[row, j], t[row + 1, j], t[row + 2, j])
 
 
 @ti.func
-def _is_far(p, j, ac: ti.template(), diam: ti.template(), far2: ti.f64) -> ti.i32:
-    r = p - _v(ac, j)
-    return r.dot(r) > far2 * diam[j] * diam[j]
+def _is_far(p, j, t: ti.template(), far2: ti.f64) -> ti.i32:
+    r = p - _col(t, _CENTROID, j)
+    return r.dot(r) > far2 * t[_DIAMETER, j] * t[_DIAMETER, j]
 
 
 @ti.func
-def _doublet_phi(p, j, corners: ti.template(), ac: ti.template(), nrm: ti.template(),
-                 area: ti.template(), diam: ti.template(), far2: ti.f64, use_far: ti.template()) -> ti.f64:
+def _doublet_phi(p, j, t: ti.template(), far2: ti.f64, use_far: ti.template()) -> ti.f64:
     out = 0.0
-    if ti.static(use_far) and _is_far(p, j, ac, diam, far2):
-        out = point_doublet_potential(p, _v(ac, j), _v(nrm, j), area[j])
+    if ti.static(use_far) and _is_far(p, j, t, far2):
+        out = point_doublet_potential(p, _col(t, _CENTROID, j), _col(t, _NORMAL, j), t[_AREA, j])
     else:
-        out = doublet_quad_potential(p, _corner(corners, j, 0), _corner(corners, j, 1),
-                                     _corner(corners, j, 2), _corner(corners, j, 3))
+        out = doublet_quad_potential(p, _col(t, 0, j), _col(t, 3, j), _col(t, 6, j), _col(t, 9, j))
     return out
 
 
 @ti.func
-def _source_phi(p, j, proj: ti.template(), ac: ti.template(), nrm: ti.template(),
-                area: ti.template(), diam: ti.template(), far2: ti.f64, use_far: ti.template()) -> ti.f64:
+def _source_phi(p, j, t: ti.template(), far2: ti.f64, use_far: ti.template()) -> ti.f64:
     out = 0.0
-    if ti.static(use_far) and _is_far(p, j, ac, diam, far2):
-        out = point_source_potential(p, _v(ac, j), area[j])
+    if ti.static(use_far) and _is_far(p, j, t, far2):
+        out = point_source_potential(p, _col(t, _CENTROID, j), t[_AREA, j])
     else:
-        out = source_quad_potential(p, _corner(proj, j, 0), _corner(proj, j, 1),
-                                    _corner(proj, j, 2), _corner(proj, j, 3), _v(nrm, j))
+        out = source_quad_potential(p, _col(t, 12, j), _col(t, 15, j), _col(t, 18, j), _col(t, 21, j),
+                                    _col(t, _NORMAL, j))
     return out
 
 
 @ti.func
-def _doublet_u(p, j, corners: ti.template(), ac: ti.template(), nrm: ti.template(),
-               area: ti.template(), diam: ti.template(), far2: ti.f64, use_far: ti.template(),
-               rc: ti.f64, model: ti.template(), expo: ti.f64) -> vec3:
+def _doublet_u(p, j, t: ti.template(), far2: ti.f64, use_far: ti.template(), rc: ti.f64,
+               model: ti.template(), expo: ti.f64) -> vec3:
     out = vec3(0.0, 0.0, 0.0)
-    if ti.static(use_far) and _is_far(p, j, ac, diam, far2):
-        out = point_doublet_velocity(p, _v(ac, j), _v(nrm, j), area[j])
+    if ti.static(use_far) and _is_far(p, j, t, far2):
+        out = point_doublet_velocity(p, _col(t, _CENTROID, j), _col(t, _NORMAL, j), t[_AREA, j])
     else:
-        out = doublet_quad_velocity(p, _corner(corners, j, 0), _corner(corners, j, 1),
-                                    _corner(corners, j, 2), _corner(corners, j, 3), rc, model, expo)
+        out = doublet_quad_velocity(p, _col(t, 0, j), _col(t, 3, j), _col(t, 6, j), _col(t, 9, j), rc, model, expo)
     return out
 
 
 @ti.func
-def _source_u(p, j, proj: ti.template(), ac: ti.template(), nrm: ti.template(),
-              area: ti.template(), diam: ti.template(), far2: ti.f64, use_far: ti.template()) -> vec3:
+def _source_u(p, j, t: ti.template(), far2: ti.f64, use_far: ti.template()) -> vec3:
     out = vec3(0.0, 0.0, 0.0)
-    if ti.static(use_far) and _is_far(p, j, ac, diam, far2):
-        out = point_source_velocity(p, _v(ac, j), area[j])
+    if ti.static(use_far) and _is_far(p, j, t, far2):
+        out = point_source_velocity(p, _col(t, _CENTROID, j), t[_AREA, j])
     else:
-        out = source_quad_velocity(p, _corner(proj, j, 0), _corner(proj, j, 1),
-                                   _corner(proj, j, 2), _corner(proj, j, 3), _v(nrm, j))
+        out = source_quad_velocity(p, _col(t, 12, j), _col(t, 15, j), _col(t, 18, j), _col(t, 21, j),
+                                   _col(t, _NORMAL, j))
     return out
 
 
 @ti.kernel
-def _k_doublet_potential_matrix(pts: nd2, corners: nd3, ac: nd2, nrm: nd2, area: nd1, diam: nd1,
-                                far2: ti.f64, use_far: ti.template(), out: nd2):
-    for i, j in ti.ndrange(pts.shape[0], corners.shape[0]):
-        out[i, j] = _doublet_phi(_v(pts, i), j, corners, ac, nrm, area, diam, far2, use_far)
+def _k_doublet_potential_matrix(pts: nd2, t: nd2, far2: ti.f64, use_far: ti.template(), out: nd2):
+    for i, j in ti.ndrange(pts.shape[0], t.shape[1]):
+        out[i, j] = _doublet_phi(_v(pts, i), j, t, far2, use_far)
 
 
 @ti.kernel
-def _k_source_potential_matrix(pts: nd2, proj: nd3, ac: nd2, nrm: nd2, area: nd1, diam: nd1,
-                               far2: ti.f64, use_far: ti.template(), out: nd2):
-    for i, j in ti.ndrange(pts.shape[0], proj.shape[0]):
-        out[i, j] = _source_phi(_v(pts, i), j, proj, ac, nrm, area, diam, far2, use_far)
+def _k_source_potential_matrix(pts: nd2, t: nd2, far2: ti.f64, use_far: ti.template(), out: nd2):
+    for i, j in ti.ndrange(pts.shape[0], t.shape[1]):
+        out[i, j] = _source_phi(_v(pts, i), j, t, far2, use_far)
 
 
 @ti.kernel
-def _k_doublet_potential(pts: nd2, corners: nd3, ac: nd2, nrm: nd2, area: nd1, diam: nd1,
-                         mu: nd1, far2: ti.f64, use_far: ti.template(), out: nd1):
+def _k_doublet_potential(pts: nd2, t: nd2, mu: nd1, far2: ti.f64, use_far: ti.template(), out: nd1):
     for i in range(pts.shape[0]):
         p = _v(pts, i)
         acc = 0.0
-        for j in range(corners.shape[0]):
-            acc += mu[j] * _doublet_phi(p, j, corners, ac, nrm, area, diam, far2, use_far)
+        for j in range(t.shape[1]):
+            acc += mu[j] * _doublet_phi(p, j, t, far2, use_far)
         out[i] = acc
 
 
 @ti.kernel
-def _k_source_potential(pts: nd2, proj: nd3, ac: nd2, nrm: nd2, area: nd1, diam: nd1,
-                        sigma: nd1, far2: ti.f64, use_far: ti.template(), out: nd1):
+def _k_source_potential(pts: nd2, t: nd2, sigma: nd1, far2: ti.f64, use_far: ti.template(), out: nd1):
     for i in range(pts.shape[0]):
         p = _v(pts, i)
         acc = 0.0
-        for j in range(proj.shape[0]):
-            acc += sigma[j] * _source_phi(p, j, proj, ac, nrm, area, diam, far2, use_far)
+        for j in range(t.shape[1]):
+            acc += sigma[j] * _source_phi(p, j, t, far2, use_far)
         out[i] = acc
 
 
 @ti.kernel
-def _k_doublet_velocity(pts: nd2, corners: nd3, ac: nd2, nrm: nd2, area: nd1, diam: nd1,
-                        mu: nd1, far2: ti.f64, use_far: ti.template(), rc: ti.f64, model: ti.template(), expo: ti.f64, out: nd2):
+def _k_doublet_velocity(pts: nd2, t: nd2, mu: nd1, far2: ti.f64, use_far: ti.template(), rc: ti.f64,
+                        model: ti.template(), expo: ti.f64, out: nd2):
     for i in range(pts.shape[0]):
         p = _v(pts, i)
         acc = vec3(0.0, 0.0, 0.0)
-        for j in range(corners.shape[0]):
-            acc += mu[j] * _doublet_u(p, j, corners, ac, nrm, area, diam, far2, use_far, rc, model, expo)
+        for j in range(t.shape[1]):
+            acc += mu[j] * _doublet_u(p, j, t, far2, use_far, rc, model, expo)
         for k in ti.static(range(3)):
             out[i, k] = acc[k]
 
 
 @ti.kernel
-def _k_source_velocity(pts: nd2, proj: nd3, ac: nd2, nrm: nd2, area: nd1, diam: nd1,
-                       sigma: nd1, far2: ti.f64, use_far: ti.template(), out: nd2):
+def _k_source_velocity(pts: nd2, t: nd2, sigma: nd1, far2: ti.f64, use_far: ti.template(), out: nd2):
     for i in range(pts.shape[0]):
         p = _v(pts, i)
         acc = vec3(0.0, 0.0, 0.0)
-        for j in range(proj.shape[0]):
-            acc += sigma[j] * _source_u(p, j, proj, ac, nrm, area, diam, far2, use_far)
+        for j in range(t.shape[1]):
+            acc += sigma[j] * _source_u(p, j, t, far2, use_far)
         for k in ti.static(range(3)):
             out[i, k] = acc[k]
 
 
 @ti.kernel
-def _k_segment_velocity(pts: nd2, xa: nd2, xb: nd2, gamma: nd1, rc: ti.f64, model: ti.template(),
-                        expo: ti.f64, out: nd2):
+def _k_segment_velocity(pts: nd2, seg: nd2, gamma: nd1, rc: ti.f64, model: ti.template(), expo: ti.f64,
+                        out: nd2):
     for i in range(pts.shape[0]):
         p = _v(pts, i)
         acc = vec3(0.0, 0.0, 0.0)
-        for s in range(xa.shape[0]):
-            acc += gamma[s] * vortex_segment_velocity(p, _v(xa, s), _v(xb, s), rc, model, expo)
+        for s in range(seg.shape[1]):
+            acc += gamma[s] * vortex_segment_velocity(p, _col(seg, 0, s), _col(seg, 3, s), rc, model, expo)
         for k in ti.static(range(3)):
             out[i, k] = acc[k]
 
@@ -210,8 +205,7 @@ def doublet_potential_matrix(points, panels: PanelSet, *, far_field_factor=None)
     pts = as_points(points)
     out = np.empty((pts.shape[0], panels.num_panels))
     if out.size:
-        _k_doublet_potential_matrix(pts, panels.corners, panels.area_centroid, panels.normal, panels.area,
-                                    panels.diameter, *_far(far_field_factor), out)
+        _k_doublet_potential_matrix(pts, panels.table, *_far(far_field_factor), out)
     return out
 
 
@@ -236,8 +230,7 @@ def source_potential_matrix(points, panels: PanelSet, *, far_field_factor=None) 
     pts = as_points(points)
     out = np.empty((pts.shape[0], panels.num_panels))
     if out.size:
-        _k_source_potential_matrix(pts, panels.projected, panels.area_centroid, panels.normal, panels.area,
-                                   panels.diameter, *_far(far_field_factor), out)
+        _k_source_potential_matrix(pts, panels.table, *_far(far_field_factor), out)
     return out
 
 
@@ -248,8 +241,7 @@ def doublet_potential(points, panels: PanelSet, mu, *, far_field_factor=None) ->
     mu = as_strengths(mu, panels.num_panels, "mu")
     out = np.zeros(pts.shape[0])
     if out.size and mu.size:
-        _k_doublet_potential(pts, panels.corners, panels.area_centroid, panels.normal, panels.area,
-                             panels.diameter, mu, *_far(far_field_factor), out)
+        _k_doublet_potential(pts, panels.table, mu, *_far(far_field_factor), out)
     return out
 
 
@@ -260,8 +252,7 @@ def source_potential(points, panels: PanelSet, sigma, *, far_field_factor=None) 
     sigma = as_strengths(sigma, panels.num_panels, "sigma")
     out = np.zeros(pts.shape[0])
     if out.size and sigma.size:
-        _k_source_potential(pts, panels.projected, panels.area_centroid, panels.normal, panels.area,
-                            panels.diameter, sigma, *_far(far_field_factor), out)
+        _k_source_potential(pts, panels.table, sigma, *_far(far_field_factor), out)
     return out
 
 
@@ -291,8 +282,7 @@ def doublet_velocity(points, panels: PanelSet, mu, *, core: VortexCore = NO_CORE
     mu = as_strengths(mu, panels.num_panels, "mu")
     out = np.zeros((pts.shape[0], 3))
     if out.size and mu.size:
-        _k_doublet_velocity(pts, panels.corners, panels.area_centroid, panels.normal, panels.area,
-                            panels.diameter, mu, *_far(far_field_factor), float(core.radius), core.code,
+        _k_doublet_velocity(pts, panels.table, mu, *_far(far_field_factor), float(core.radius), core.code,
                             float(core.exponent), out)
     return out
 
@@ -304,8 +294,7 @@ def source_velocity(points, panels: PanelSet, sigma, *, far_field_factor=None) -
     sigma = as_strengths(sigma, panels.num_panels, "sigma")
     out = np.zeros((pts.shape[0], 3))
     if out.size and sigma.size:
-        _k_source_velocity(pts, panels.projected, panels.area_centroid, panels.normal, panels.area,
-                           panels.diameter, sigma, *_far(far_field_factor), out)
+        _k_source_velocity(pts, panels.table, sigma, *_far(far_field_factor), out)
     return out
 
 
@@ -337,5 +326,6 @@ def segment_velocity(points, starts, ends, gamma, *, core: VortexCore = NO_CORE)
     gamma = as_strengths(gamma, xa.shape[0], "gamma")
     out = np.zeros((pts.shape[0], 3))
     if out.size and gamma.size:
-        _k_segment_velocity(pts, xa, xb, gamma, float(core.radius), core.code, float(core.exponent), out)
+        seg = np.ascontiguousarray(np.concatenate([xa.T, xb.T]))  # (6, S) structure of arrays
+        _k_segment_velocity(pts, seg, gamma, float(core.radius), core.code, float(core.exponent), out)
     return out

@@ -1,8 +1,10 @@
 """Pure-NumPy reference of :mod:`tbem.kernels.influence`: same names, same signatures.
 
-Slow but transparent: every formula is written as in METHOD.md §3 on broadcast arrays of
-receiver-panel pairs, processed in chunks to bound memory. It is used for the parity tests,
-for debugging, and as the ``backend="numpy"`` solver path where Taichi is not wanted.
+Every formula is written as in METHOD.md §3 and :mod:`tbem.kernels.elements`, on blocks of
+receiver x panel pairs. Vectors are tuples of three (m, n) component arrays, which is about
+2.5x faster in NumPy than stacked (m, n, 3) arrays (no cross-product temporaries) and keeps the
+code close to the Taichi elements. It serves the parity tests, debugging, the benchmark
+baseline, and the ``backend="numpy"`` solver path.
 """
 
 from __future__ import annotations
@@ -13,97 +15,98 @@ from tbem.kernels.core import NO_CORE, VortexCore
 from tbem.kernels.panels import PanelSet, as_points, as_strengths
 
 INV_4PI = 1.0 / (4.0 * np.pi)
-_CHUNK_PAIRS = 1 << 18  # receiver-panel pairs per chunk (~ a few MB per temporary)
+_ROWS = 16  # receivers per block: (16, N) temporaries stay in cache (measured best of 4-64)
+
+
+# ---- vector algebra on component tuples ---------------------------------------------------------
+def _sub(a, b):
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
 
 def _dot(a, b):
-    """Dot product over the last axis (explicit components: faster than einsum for 3-vectors)."""
-    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
 def _cross(a, b):
-    """Cross product over the last axis."""
-    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
-    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx], axis=-1)
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-def _norm(a):
-    return np.sqrt(_dot(a, a))
+def _scale(s, a):
+    return (s * a[0], s * a[1], s * a[2])
 
 
-def _chunks(num_points: int, num_elements: int):
-    rows = max(1, _CHUNK_PAIRS // max(1, num_elements))
-    for start in range(0, num_points, rows):
-        yield slice(start, min(num_points, start + rows))
+def _inv(length):
+    return 1.0 / np.maximum(length, 1e-300)
 
 
-def _far2(far_field_factor):
-    if far_field_factor is None:
-        return 0.0
-    if not (np.isfinite(far_field_factor) and far_field_factor > 1.0):
-        raise ValueError(f"far_field_factor = {far_field_factor!r} is invalid: it must be None or a finite number > 1")
-    return float(far_field_factor) ** 2
+def _rel(p, table, row):
+    """r = p - x for the corner stored at rows row..row+2 of the panel table: (m, n) components."""
+    return (p[0] - table[row], p[1] - table[row + 1], p[2] - table[row + 2])
 
 
-def _is_far(p, panels: PanelSet, far2: float):
-    """Boolean (m, n) mask of the pairs evaluated by the point forms."""
-    r = p - panels.area_centroid[None, :, :]
-    if far2 == 0.0:
-        return np.zeros(r.shape[:2], dtype=bool)
-    return _dot(r, r) > far2 * panels.diameter[None, :] ** 2
+# ---- elements (twins of tbem.kernels.elements) ----------------------------------------------------
+def _quad_solid_angle(r, lengths):
+    """Solid angle from corner offsets r[k] = p - x_k and their lengths (van Oosterom-Strackee)."""
 
+    def terms(a, b, c):
+        num = _dot(r[a], _cross(r[b], r[c]))
+        den = (lengths[a] * lengths[b] * lengths[c] + _dot(r[a], r[b]) * lengths[c]
+               + _dot(r[a], r[c]) * lengths[b] + _dot(r[b], r[c]) * lengths[a])
+        return num, den
 
-def _triangle_terms(r1, r2, r3, l1, l2, l3):
-    num = _dot(r1, _cross(r2, r3))
-    den = l1 * l2 * l3 + _dot(r1, r2) * l3 + _dot(r1, r3) * l2 + _dot(r2, r3) * l1
-    return num, den
-
-
-def _quad_solid_angle(p, x):
-    """Signed solid angle of quads ``x`` (…, 4, 3) seen from ``p`` (…, 3), split (1,2,3)+(1,3,4)."""
-    r = [p - x[..., k, :] for k in range(4)]
-    lengths = [_norm(rk) for rk in r]
-    n1, d1 = _triangle_terms(r[0], r[1], r[2], lengths[0], lengths[1], lengths[2])
-    n2, d2 = _triangle_terms(r[0], r[2], r[3], lengths[0], lengths[2], lengths[3])
+    n1, d1 = terms(0, 1, 2)
+    n2, d2 = terms(0, 2, 3)
     half = np.arctan2(n1 * d2 + n2 * d1, d1 * d2 - n1 * n2)
     half = np.where((n1 > 0) & (n2 > 0) & (half < 0), half + 2 * np.pi, half)
     half = np.where((n1 < 0) & (n2 < 0) & (half > 0), half - 2 * np.pi, half)
     return 2.0 * half
 
 
-def _edge_logs(p, q):
-    """``L_e`` and edge vectors / lengths for the four edges of quads q (…, 4, 3)."""
-    out = []
+def _edge_log(la, lb, d):
+    ok = (d > 1e-300) & (la + lb - d > 1e-14 * d)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(ok, np.log(np.where(ok, (la + lb + d) / (la + lb - d), 1.0)), 0.0)
+
+
+def _corner_offsets(p, table, first_row):
+    r = [_rel(p, table, first_row + 3 * k) for k in range(4)]
+    return r, [np.sqrt(_dot(rk, rk)) for rk in r]
+
+
+def _normal(table):
+    return (table[27], table[28], table[29])
+
+
+def _doublet_phi(p, table):
+    r, lengths = _corner_offsets(p, table, 0)
+    return INV_4PI * _quad_solid_angle(r, lengths)
+
+
+def _source_phi(p, table):
+    r, lengths = _corner_offsets(p, table, 12)
+    n = _normal(table)
+    acc = 0.0
     for e in range(4):
-        qa, qb = q[..., e, :], q[..., (e + 1) % 4, :]
-        edge = qb - qa
-        d = _norm(edge)
-        ra, rb = _norm(p - qa), _norm(p - qb)
-        ok = (d > 1e-300) & (ra + rb - d > 1e-14 * d)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            log = np.where(ok, np.log(np.where(ok, (ra + rb + d) / (ra + rb - d), 1.0)), 0.0)
-        out.append((qa, edge, d, log))
-    return out
+        ra, rb = r[e], r[(e + 1) % 4]
+        edge = _sub(ra, rb)
+        d = np.sqrt(_dot(edge, edge))
+        acc = acc + _dot(_cross(edge, ra), n) * _inv(d) * _edge_log(lengths[e], lengths[(e + 1) % 4], d)
+    z = _dot(r[0], n)
+    return -INV_4PI * (acc - z * _quad_solid_angle(r, lengths))
 
 
-def _source_integral(p, q, n):
-    z = _dot(p - q[..., 0, :], n)
-    acc = np.zeros(np.broadcast_shapes(p.shape[:-1], q.shape[:-2]))
-    for qa, edge, d, log in _edge_logs(p, q):
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = np.where(d > 1e-300, _dot(_cross(edge, p - qa), n) / np.where(d > 1e-300, d, 1.0), 0.0)
-        acc = acc + s * log
-    return acc - z * _quad_solid_angle(p, q)
-
-
-def _source_velocity_unit(p, q, n):
-    acc = np.zeros(np.broadcast_shapes(p.shape, q.shape[:-2] + (3,)))
-    for _qa, edge, d, log in _edge_logs(p, q):
-        with np.errstate(divide="ignore", invalid="ignore"):
-            nu = np.where((d > 1e-300)[..., None], _cross(edge, n) / np.where(d > 1e-300, d, 1.0)[..., None], 0.0)
-        acc = acc + log[..., None] * nu
-    return INV_4PI * (acc + _quad_solid_angle(p, q)[..., None] * n)
+def _source_u(p, table):
+    r, lengths = _corner_offsets(p, table, 12)
+    n = _normal(table)
+    u = _scale(_quad_solid_angle(r, lengths), n)
+    for e in range(4):
+        ra, rb = r[e], r[(e + 1) % 4]
+        edge = _sub(ra, rb)
+        d = np.sqrt(_dot(edge, edge))
+        w = _edge_log(lengths[e], lengths[(e + 1) % 4], d) * _inv(d)
+        c = _cross(edge, n)
+        u = (u[0] + w * c[0], u[1] + w * c[1], u[2] + w * c[2])
+    return _scale(INV_4PI, u)
 
 
 def _core_denominator(cross2, r02, core: VortexCore):
@@ -124,156 +127,158 @@ def _core_denominator(cross2, r02, core: VortexCore):
     return cross2
 
 
-def _inv(length):
-    return 1.0 / np.maximum(length, 1e-300)
-
-
 def _segment_rel(ra, rb, ia, ib, core: VortexCore):
     """Unit-circulation Biot-Savart velocity from r_a = p - x_a, r_b and inverse lengths."""
     cr = _cross(ra, rb)
     cross2 = _dot(cr, cr)
-    r0 = ra - rb
+    r0 = _sub(ra, rb)
     r02 = _dot(r0, r0)
     den = _core_denominator(cross2, r02, core)
-    ok = den > 1e-24 * r02 * r02
-    with np.errstate(divide="ignore", invalid="ignore"):
-        scale = np.where(ok, INV_4PI * _dot(r0, ra * ia[..., None] - rb * ib[..., None]) / np.where(ok, den, 1.0), 0.0)
-    return scale[..., None] * cr
+    floor = 1e-24 * r02 * r02
+    t = (r0[0] * (ra[0] * ia - rb[0] * ib) + r0[1] * (ra[1] * ia - rb[1] * ib) + r0[2] * (ra[2] * ia - rb[2] * ib))
+    scale = np.where(den > floor, INV_4PI * t / np.maximum(den, floor + 1e-300), 0.0)
+    return _scale(scale, cr)
 
 
-def _segment_unit(p, xa, xb, core: VortexCore):
-    """Unit-circulation Biot-Savart velocity of segments a->b at p (broadcast), with core."""
-    ra, rb = p - xa, p - xb
-    return _segment_rel(ra, rb, _inv(_norm(ra)), _inv(_norm(rb)), core)
-
-
-def _ring_unit(p, x, core: VortexCore):
-    r = [p - x[..., k, :] for k in range(4)]
-    inv = [_inv(_norm(rk)) for rk in r]
-    u = 0.0
+def _doublet_u(p, table, core: VortexCore):
+    r, lengths = _corner_offsets(p, table, 0)
+    inv = [_inv(length) for length in lengths]
+    u = (0.0, 0.0, 0.0)
     for e in range(4):
-        u = u + _segment_rel(r[e], r[(e + 1) % 4], inv[e], inv[(e + 1) % 4], core)
-    return -u
+        s = _segment_rel(r[e], r[(e + 1) % 4], inv[e], inv[(e + 1) % 4], core)
+        u = (u[0] - s[0], u[1] - s[1], u[2] - s[2])
+    return u
 
 
-def _point_doublet_phi(p, panels):
-    r = p - panels.area_centroid[None]
-    rn = _norm(r)
-    return INV_4PI * panels.area[None] * _dot(panels.normal[None], r) / rn**3
+def _far_mask(p, table, far2):
+    if far2 == 0.0:
+        return None
+    r = _rel(p, table, 24)
+    mask = _dot(r, r) > far2 * table[31] ** 2
+    return mask if mask.any() else None
 
 
-def _point_source_phi(p, panels):
-    return -INV_4PI * panels.area[None] / _norm(p - panels.area_centroid[None])
+def _point_doublet_phi(p, table):
+    r = _rel(p, table, 24)
+    rn = np.sqrt(_dot(r, r))
+    return INV_4PI * table[30] * _dot(_normal(table), r) / rn**3
 
 
-def _point_doublet_u(p, panels):
-    r = p - panels.area_centroid[None]
+def _point_source_phi(p, table):
+    r = _rel(p, table, 24)
+    return -INV_4PI * table[30] / np.sqrt(_dot(r, r))
+
+
+def _point_doublet_u(p, table):
+    r = _rel(p, table, 24)
     r2 = _dot(r, r)
-    n = panels.normal[None]
-    return (INV_4PI * panels.area[None] / (r2 * np.sqrt(r2)))[..., None] * (n - (3.0 * _dot(n, r) / r2)[..., None] * r)
+    n = _normal(table)
+    a = INV_4PI * table[30] / (r2 * np.sqrt(r2))
+    b = 3.0 * _dot(n, r) / r2
+    return tuple(a * (n[k] - b * r[k]) for k in range(3))
 
 
-def _point_source_u(p, panels):
-    r = p - panels.area_centroid[None]
-    rn = _norm(r)
-    return (INV_4PI * panels.area[None] / rn**3)[..., None] * r
+def _point_source_u(p, table):
+    r = _rel(p, table, 24)
+    rn = np.sqrt(_dot(r, r))
+    return _scale(INV_4PI * table[30] / rn**3, r)
 
 
-def _doublet_phi_block(p, panels, far2):
-    far = _is_far(p, panels, far2)
-    exact = INV_4PI * _quad_solid_angle(p, panels.corners[None])
-    if far.any():
-        exact = np.where(far, _point_doublet_phi(p, panels), exact)
-    return exact
+def _with_far(exact, point, p, table, far2):
+    mask = _far_mask(p, table, far2)
+    if mask is None:
+        return exact
+    far = point(p, table)
+    if isinstance(exact, tuple):
+        return tuple(np.where(mask, f, e) for e, f in zip(exact, far))
+    return np.where(mask, far, exact)
 
 
-def _source_phi_block(p, panels, far2):
-    far = _is_far(p, panels, far2)
-    exact = -INV_4PI * _source_integral(p, panels.projected[None], panels.normal[None])
-    if far.any():
-        exact = np.where(far, _point_source_phi(p, panels), exact)
-    return exact
+# ---- drivers -----------------------------------------------------------------------------------
+def _far2(far_field_factor):
+    if far_field_factor is None:
+        return 0.0
+    if not (np.isfinite(far_field_factor) and far_field_factor > 1.0):
+        raise ValueError(f"far_field_factor = {far_field_factor!r} is invalid: it must be None or a finite number > 1")
+    return float(far_field_factor) ** 2
 
 
-def _doublet_u_block(p, panels, far2, core):
-    far = _is_far(p, panels, far2)
-    exact = _ring_unit(p, panels.corners[None], core)
-    if far.any():
-        exact = np.where(far[..., None], _point_doublet_u(p, panels), exact)
-    return exact
+def _blocks(points):
+    pts = as_points(points)
+    for start in range(0, pts.shape[0], _ROWS):
+        block = pts[start:start + _ROWS]
+        yield slice(start, start + block.shape[0]), (block[:, 0:1], block[:, 1:2], block[:, 2:3])
 
 
-def _source_u_block(p, panels, far2):
-    far = _is_far(p, panels, far2)
-    exact = _source_velocity_unit(p, panels.projected[None], panels.normal[None])
-    if far.any():
-        exact = np.where(far[..., None], _point_source_u(p, panels), exact)
-    return exact
-
-
-def _matrix(block, points, panels, *args):
+def _matrix(element, point_form, points, panels, far2):
     pts = as_points(points)
     out = np.empty((pts.shape[0], panels.num_panels))
-    for sl in _chunks(pts.shape[0], panels.num_panels):
-        out[sl] = block(pts[sl, None, :], panels, *args)
+    if out.size:
+        for sl, p in _blocks(pts):
+            out[sl] = _with_far(element(p, panels.table), point_form, p, panels.table, far2)
     return out
 
 
-def _summed(block, points, panels, weights, ncomp, *args):
+def _summed(evaluate, points, weights, vector):
     pts = as_points(points)
-    out = np.zeros((pts.shape[0],) + ((ncomp,) if ncomp else ()))
-    if weights.size == 0:
+    out = np.zeros((pts.shape[0], 3) if vector else pts.shape[0])
+    if pts.shape[0] == 0 or weights.size == 0:
         return out
-    for sl in _chunks(pts.shape[0], panels.num_panels):
-        vals = block(pts[sl, None, :], panels, *args)
-        out[sl] = np.einsum("mn...,n->m...", vals, weights)
+    for sl, p in _blocks(pts):
+        vals = evaluate(p)
+        out[sl] = np.stack([v @ weights for v in vals], axis=-1) if vector else vals @ weights
     return out
 
 
 def doublet_potential_matrix(points, panels: PanelSet, *, far_field_factor=None) -> np.ndarray:
     """NumPy twin of :func:`tbem.kernels.influence.doublet_potential_matrix`."""
-    return _matrix(_doublet_phi_block, points, panels, _far2(far_field_factor))
+    return _matrix(_doublet_phi, _point_doublet_phi, points, panels, _far2(far_field_factor))
 
 
 def source_potential_matrix(points, panels: PanelSet, *, far_field_factor=None) -> np.ndarray:
     """NumPy twin of :func:`tbem.kernels.influence.source_potential_matrix`."""
-    return _matrix(_source_phi_block, points, panels, _far2(far_field_factor))
+    return _matrix(_source_phi, _point_source_phi, points, panels, _far2(far_field_factor))
 
 
 def doublet_potential(points, panels: PanelSet, mu, *, far_field_factor=None) -> np.ndarray:
     """NumPy twin of :func:`tbem.kernels.influence.doublet_potential`."""
     mu = as_strengths(mu, panels.num_panels, "mu")
-    return _summed(_doublet_phi_block, points, panels, mu, 0, _far2(far_field_factor))
+    far2, t = _far2(far_field_factor), panels.table
+    return _summed(lambda p: _with_far(_doublet_phi(p, t), _point_doublet_phi, p, t, far2), points, mu, False)
 
 
 def source_potential(points, panels: PanelSet, sigma, *, far_field_factor=None) -> np.ndarray:
     """NumPy twin of :func:`tbem.kernels.influence.source_potential`."""
     sigma = as_strengths(sigma, panels.num_panels, "sigma")
-    return _summed(_source_phi_block, points, panels, sigma, 0, _far2(far_field_factor))
+    far2, t = _far2(far_field_factor), panels.table
+    return _summed(lambda p: _with_far(_source_phi(p, t), _point_source_phi, p, t, far2), points, sigma, False)
 
 
 def doublet_velocity(points, panels: PanelSet, mu, *, core: VortexCore = NO_CORE, far_field_factor=None) -> np.ndarray:
     """NumPy twin of :func:`tbem.kernels.influence.doublet_velocity`."""
     mu = as_strengths(mu, panels.num_panels, "mu")
-    return _summed(_doublet_u_block, points, panels, mu, 3, _far2(far_field_factor), core)
+    far2, t = _far2(far_field_factor), panels.table
+    return _summed(lambda p: _with_far(_doublet_u(p, t, core), _point_doublet_u, p, t, far2), points, mu, True)
 
 
 def source_velocity(points, panels: PanelSet, sigma, *, far_field_factor=None) -> np.ndarray:
     """NumPy twin of :func:`tbem.kernels.influence.source_velocity`."""
     sigma = as_strengths(sigma, panels.num_panels, "sigma")
-    return _summed(_source_u_block, points, panels, sigma, 3, _far2(far_field_factor))
+    far2, t = _far2(far_field_factor), panels.table
+    return _summed(lambda p: _with_far(_source_u(p, t), _point_source_u, p, t, far2), points, sigma, True)
 
 
 def segment_velocity(points, starts, ends, gamma, *, core: VortexCore = NO_CORE) -> np.ndarray:
     """NumPy twin of :func:`tbem.kernels.influence.segment_velocity`."""
-    pts = as_points(points)
     xa = as_points(starts)
     xb = as_points(ends)
     if xa.shape != xb.shape:
         raise ValueError(f"starts {xa.shape} and ends {xb.shape} must have the same shape")
     gamma = as_strengths(gamma, xa.shape[0], "gamma")
-    out = np.zeros((pts.shape[0], 3))
-    for sl in _chunks(pts.shape[0], max(1, xa.shape[0])):
-        u = _segment_unit(pts[sl, None, :], xa[None], xb[None], core)
-        out[sl] = np.einsum("msk,s->mk", u, gamma)
-    return out
+    seg = np.concatenate([xa.T, xb.T])
+
+    def evaluate(p):
+        ra, rb = _rel(p, seg, 0), _rel(p, seg, 3)
+        return _segment_rel(ra, rb, _inv(np.sqrt(_dot(ra, ra))), _inv(np.sqrt(_dot(rb, rb))), core)
+
+    return _summed(evaluate, points, gamma, True)
