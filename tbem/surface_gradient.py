@@ -15,6 +15,7 @@ handles non-orthogonal grids.
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse
 
 from tbem.geometry.mesh import StructuredSurface
 
@@ -53,14 +54,55 @@ def _weights_along(points: np.ndarray, periodic: bool) -> tuple[np.ndarray, np.n
     return idx, np.stack([w0, w1, w2], axis=-1)
 
 
-def _directional(values: np.ndarray, centroids: np.ndarray, periodic: bool, axis: int):
-    """Derivative of values and of centroids along one grid axis of (n_i, n_j, ...) arrays."""
-    v = np.moveaxis(values, axis, 0)
+def _line_stencil(centroids: np.ndarray, periodic: bool, axis: int):
+    """Neighbour panel indices (N, 3), derivative weights (N, 3) and tangents (N, 3) along one
+    grid axis of the (n_i, n_j, 3) centroid grid; panel k = i * n_j + j."""
+    n_i, n_j = centroids.shape[:2]
+    flat = np.arange(n_i * n_j).reshape(n_i, n_j)
     c = np.moveaxis(centroids, axis, 0)
-    idx, w = _weights_along(c, periodic)
-    dv = sum(w[..., k].reshape(w.shape[:-1] + (1,) * (v.ndim - 2)) * v[idx[:, k]] for k in range(3))
-    dc = sum(w[..., k][..., None] * c[idx[:, k]] for k in range(3))
-    return np.moveaxis(dv, 0, axis), np.moveaxis(dc, 0, axis)
+    ids = np.moveaxis(flat, axis, 0)
+    idx, w = _weights_along(c, periodic)  # idx (n, 3) along the line, w (n, m, 3)
+    neighbours = ids[idx]  # (n, 3, m)
+    neighbours = np.moveaxis(neighbours, 1, -1)  # (n, m, 3)
+    tangent = sum(w[..., k][..., None] * c[idx[:, k]] for k in range(3))
+    back = lambda a: np.moveaxis(a, 0, axis).reshape(n_i * n_j, *a.shape[2:])  # noqa: E731
+    return back(neighbours), back(w), back(tangent)
+
+
+def gradient_operator(surface: StructuredSurface) -> scipy.sparse.csr_matrix:
+    """Sparse (3N, N) operator of :func:`surface_gradient`: rows 3k..3k+2 give grad_s at panel k.
+
+    The surface gradient is linear in the panel values, so for a rigid body it is built once (in
+    the body frame) and applied each step; a rotated body rotates its gradients.
+    """
+    panels = surface.panels
+    n_i, n_j = surface.shape
+    c = panels.centroid.reshape(n_i, n_j, 3)
+    nb1, w1, t1 = _line_stencil(c, surface.periodic_i, axis=0)
+    nb2, w2, t2 = _line_stencil(c, False, axis=1)
+    n = panels.normal
+    # Orthonormal in-plane frame (l, m): l along the projected t1.
+    l = t1 - np.einsum("nk,nk->n", t1, n)[:, None] * n
+    l /= np.linalg.norm(l, axis=1)[:, None]
+    m = np.cross(n, l)
+    a11 = np.einsum("nk,nk->n", t1, l)
+    a12 = np.einsum("nk,nk->n", t1, m)
+    a21 = np.einsum("nk,nk->n", t2, l)
+    a22 = np.einsum("nk,nk->n", t2, m)
+    det = a11 * a22 - a12 * a21
+    # grad = gl l + gm m with gl = (D1 a22 - a12 D2)/det, gm = (a11 D2 - a21 D1)/det.
+    c1 = (a22[:, None] * l - a21[:, None] * m) / det[:, None]  # coefficient vector of D1
+    c2 = (a11[:, None] * m - a12[:, None] * l) / det[:, None]  # coefficient vector of D2
+    num = panels.num_panels
+    rows, cols, vals = [], [], []
+    for nb, w, coef in ((nb1, w1, c1), (nb2, w2, c2)):
+        for comp in range(3):
+            rows.append(np.repeat(3 * np.arange(num) + comp, 3))
+            cols.append(nb.reshape(-1))
+            vals.append((w * coef[:, comp:comp + 1]).reshape(-1))
+    return scipy.sparse.csr_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(3 * num, num)
+    )
 
 
 def surface_gradient(surface: StructuredSurface, values: np.ndarray) -> np.ndarray:
@@ -71,33 +113,11 @@ def surface_gradient(surface: StructuredSurface, values: np.ndarray) -> np.ndarr
     surface : StructuredSurface
         The panels, with their grid structure.
     values : ndarray of shape (N,)
-        One value per panel, e.g. the doublet strength μ. [unit]
+        One value per panel, e.g. the doublet strength mu. [unit]
 
     Returns
     -------
     ndarray of shape (N, 3)
         ``grad_s(values)`` at the panel centroids, in each panel's plane. [unit/m]
     """
-    panels = surface.panels
-    n_i, n_j = surface.shape
-    f = np.asarray(values, dtype=float).reshape(n_i, n_j)
-    c = panels.centroid.reshape(n_i, n_j, 3)
-    d1, t1 = _directional(f, c, surface.periodic_i, axis=0)
-    d2, t2 = _directional(f, c, False, axis=1)
-    n = panels.normal
-    t1 = t1.reshape(-1, 3)
-    t2 = t2.reshape(-1, 3)
-    # Orthonormal in-plane frame (l, m): l along the projected t1.
-    l = t1 - np.einsum("nk,nk->n", t1, n)[:, None] * n
-    l /= np.linalg.norm(l, axis=1)[:, None]
-    m = np.cross(n, l)
-    a11 = np.einsum("nk,nk->n", t1, l)
-    a12 = np.einsum("nk,nk->n", t1, m)
-    a21 = np.einsum("nk,nk->n", t2, l)
-    a22 = np.einsum("nk,nk->n", t2, m)
-    det = a11 * a22 - a12 * a21
-    b1 = d1.reshape(-1)
-    b2 = d2.reshape(-1)
-    gl = (b1 * a22 - a12 * b2) / det
-    gm = (a11 * b2 - a21 * b1) / det
-    return gl[:, None] * l + gm[:, None] * m
+    return (gradient_operator(surface) @ np.asarray(values, dtype=float)).reshape(-1, 3)
