@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.tbem-installed
-OUT    ?= runs/steady
+OUT    ?= runs
 
 .PHONY: install run test test-all bench clean
 
@@ -18,9 +18,10 @@ $(STAMP): pyproject.toml | $(BIN)/python
 
 install: $(STAMP)
 
-## run: the default job, the steady case (s/c = 4, NACA0012, 5 deg); prints where its files went
+## run: the default jobs: the steady case (s/c = 4, 5 deg) and the default flapping run; prints where files went
 run: $(STAMP)
-	$(BIN)/tbem steady --span-over-chord 4 --alpha-deg 5 --out $(OUT)
+	$(BIN)/tbem steady --span-over-chord 4 --alpha-deg 5 --out $(OUT)/steady
+	$(BIN)/tbem run --out $(OUT)/default
 
 ## test: the default suite (slow convergence runs excluded), under ~10 minutes on 2 cores
 test: $(STAMP)

@@ -1,4 +1,4 @@
-"""Command-line interface: ``tbem steady ...`` (more subcommands follow the solver).
+"""Command-line interface: ``tbem steady ...`` and ``tbem run [CASE.toml] --out DIR``.
 
 ``main(argv)`` returns the exit status: 0 on success, 2 for invalid input (argparse's own
 convention, kept for values it cannot check such as a negative span), 1 for a failed run.
@@ -95,12 +95,83 @@ def _run_steady(args) -> int:
     return EXIT_OK
 
 
+def _add_run(sub) -> None:
+    p = sub.add_parser(
+        "run",
+        help="unsteady free-wake run of a heaving and pitching wing",
+        description="Time-stepping BEM of a flapping wing (METHOD.md §4-§6). Without CASE, runs the built-in "
+        "default: s/c = 4, h0 = c, St = 0.3, harmonic pitch 30 deg leading heave by 90 deg.",
+    )
+    p.add_argument("case", nargs="?", type=Path, default=None, help="TOML case file (default: built-in case)")
+    p.add_argument("--out", type=Path, default=Path("runs/default"), help="output folder (default runs/default)")
+    p.add_argument("--vtk-every", type=int, default=None,
+                   help="VTK snapshot every N steps (default: 20 a period; 0 for none)")
+    p.add_argument("--backend", default="taichi", choices=["taichi", "numpy"], help="kernel backend")
+    p.add_argument("--threads", type=int, default=None, help="CPU threads for taichi (default: all)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(handler=_run_unsteady)
+
+
+def _run_unsteady(args) -> int:
+    from tbem.config import default_case, load_case
+    from tbem.io.run_output import RunWriter
+    from tbem.results import summary as make_summary
+    from tbem.unsteady import Simulation, SimulationDiverged
+    from tbem.validation import require_int
+
+    case = default_case() if args.case is None else load_case(args.case)
+    nsp = case.numerics.steps_per_period
+    vtk_every = max(1, nsp // 20) if args.vtk_every is None else require_int("--vtk-every", args.vtk_every, minimum=0)
+    if args.backend == "taichi":
+        from tbem.kernels import init
+
+        init(threads=args.threads)
+    sim = Simulation(case, backend=args.backend)
+    writer = RunWriter(args.out, vtk_every=vtk_every)
+    sim.observers.append(writer)
+    print(f"tbem {__version__} run: {case.wing.section}, s/c = {case.wing.span / case.wing.chord:g}, "
+          f"h0/c = {case.heave.amplitude / case.wing.chord:g}, St = {case.strouhal:.4g}, k = {case.reduced_frequency:.4g}, "
+          f"{sim.panels_body.num_panels} panels, {sim.num_steps} steps ({case.numerics.periods} periods), "
+          f"{case.numerics.wake} wake", flush=True)
+    try:
+        if args.quiet:
+            sim.run()
+        else:
+            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+            columns = (TextColumn("step {task.completed}/{task.total}"), BarColumn(), TimeElapsedColumn(),
+                       TimeRemainingColumn())
+            with Progress(*columns, transient=True) as bar:
+                task = bar.add_task("steps", total=sim.num_steps)
+                sim.run(progress=lambda done, total: bar.update(task, completed=done))
+    except SimulationDiverged as exc:
+        print(f"tbem: run diverged: {exc}", file=sys.stderr)
+        print(f"tbem: no summary was written; the partial VTK snapshots in {args.out} are not a result",
+              file=sys.stderr)
+        return EXIT_FAILED
+    summary = make_summary(sim)
+    paths = writer.finish(sim, summary)
+    per = summary["periodicity_error"]
+    print(f"  C_T = {summary['C_T']:.4f} (swept area s*2h0)   C_P = {summary['C_P']:.4f}   eta = {summary['eta']:.4f}"
+          f"   C_T,chord = {summary['C_T_chord']:.4f}")
+    print(f"  means over period {summary['periods_run']}; period-to-period change of thrust "
+          + (f"{100 * per:.2f}%" if per is not None else "n/a (one period)")
+          + f"; {summary['seconds_per_step_last_period']:.3f} s/step in the last period")
+    for warning in summary["warnings"]:
+        print(f"  warning: {warning}")
+    print(f"  wrote {paths['summary']}, {paths['history']}")
+    if "body_series" in paths:
+        print(f"  ParaView: {paths['body_series']} and {paths.get('wake_series', '')}")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (subcommands registered here)."""
     parser = argparse.ArgumentParser(prog="tbem", description="Unsteady BEM for flapping-wing propulsors.")
     parser.add_argument("--version", action="version", version=f"tbem {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     _add_steady(sub)
+    _add_run(sub)
     return parser
 
 

@@ -37,9 +37,12 @@ class BodySystem:
         ``"interior"`` sets C_ii = -1/2 (the limit from inside of a flat panel). ``"gauss"`` sets
         C_ii = -1 - sum_{j != i} C_ij so that every row sums exactly to the interior solid angle,
         which absorbs the O(warp) error of non-planar panels (review correction RC5).
+    factor : bool
+        LU-factor C now (for :meth:`solve` and :meth:`solve_kutta`); a caller that factors its
+        own constant system (C + W E with a body-fixed Kutta strip) passes False.
     """
 
-    def __init__(self, panels: PanelSet, kernels, *, self_influence: str = "interior") -> None:
+    def __init__(self, panels: PanelSet, kernels, *, self_influence: str = "interior", factor: bool = True) -> None:
         if self_influence not in SELF_INFLUENCE:
             raise ValueError(f"self_influence = {self_influence!r} is unknown: choose one of {list(SELF_INFLUENCE)}")
         self.panels = panels
@@ -54,7 +57,7 @@ class BodySystem:
             C[diag, diag] = -0.5
         self.C = C
         self.B = kernels.source_potential_matrix(points, panels)
-        self._lu = scipy.linalg.lu_factor(C, check_finite=True)
+        self._lu = scipy.linalg.lu_factor(C, check_finite=True) if factor else None
 
     @property
     def num_panels(self) -> int:
@@ -63,7 +66,20 @@ class BodySystem:
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """Return ``C^-1 rhs`` for rhs of shape (N,) or (N, k)."""
+        if self._lu is None:
+            raise RuntimeError("this BodySystem was built with factor=False")
         return scipy.linalg.lu_solve(self._lu, rhs, check_finite=False)
+
+    def kutta_factor(self, W: np.ndarray, upper: np.ndarray, lower: np.ndarray):
+        """LU factors of the constant system C + W E (E mu = mu[upper] - mu[lower]).
+
+        With a Kutta strip of fixed body-frame geometry (review correction RC1) W is constant
+        for a rigid wing, so one factorisation serves the whole run.
+        """
+        A = self.C.copy()
+        A[:, upper] += W  # the TE panel indices are distinct, so plain fancy indexing adds once
+        A[:, lower] -= W
+        return scipy.linalg.lu_factor(A, check_finite=True)
 
     def solve_kutta(self, rhs: np.ndarray, W: np.ndarray, upper: np.ndarray, lower: np.ndarray):
         """Solve (C + W E) mu = rhs with E mu = mu[upper] - mu[lower] (Woodbury, no refactoring).

@@ -13,6 +13,7 @@ from panel_samples import random_panels, random_points
 from tbem.geometry.primitives import sphere
 from tbem.geometry.wing import rectangular_wing
 from tbem.kernels import PanelSet, VortexCore
+from tbem.kernels.influence import BLEND
 from tbem.kernels.panels import FAR_FIELD_FACTOR_POTENTIAL, FAR_FIELD_FACTOR_VELOCITY
 
 FLAT_QUAD = np.array([[[0.0, 0.0, 0.0], [1.2, -0.1, 0.0], [1.0, 0.9, 0.0], [0.1, 0.7, 0.0]]])
@@ -152,9 +153,13 @@ def test_collocation_row_sums_on_wing(kernels):
 
 
 def _far_field_errors(kernels, factor):
-    """Max per-panel error of the point forms at the switch distance, over random flat panels and
-    directions, relative to the point-form magnitude A / (4 pi r^k)."""
+    """Max per-panel error of the point forms at ``factor`` diameters, over random flat panels and
+    directions, relative to the point-form magnitude A / (4 pi r^k).
+
+    The kernels blend the two forms between R and (1 + BLEND) R; the pure point form is asked for
+    here (switch at factor / (1 + BLEND)), so the figure bounds the error from R on."""
     k = kernels["taichi"]
+    switch = factor / (1.0 + BLEND)
     corners = random_panels(60, seed=21, warp=0.0)
     rng = np.random.default_rng(22)
     worst = {"doublet_phi": 0.0, "source_phi": 0.0, "doublet_u": 0.0, "source_u": 0.0}
@@ -162,7 +167,7 @@ def _far_field_errors(kernels, factor):
         one = PanelSet.from_corners(corners[j:j + 1])
         d = rng.normal(size=(40, 3))
         d /= np.linalg.norm(d, axis=1)[:, None]
-        r = factor * one.diameter[0] * (1 + 1e-9)
+        r = factor * one.diameter[0] * (1 + 1e-9)  # just beyond the end of the blend
         pts = one.area_centroid[0] + r * d
         area = one.area[0]
         pairs = [
@@ -172,7 +177,7 @@ def _far_field_errors(kernels, factor):
             ("source_u", lambda f: k.source_velocity(pts, one, [1.0], far_field_factor=f), 2),
         ]
         for name, fn, power in pairs:
-            diff = np.atleast_2d((fn(factor) - fn(None)).T).T
+            diff = np.atleast_2d((fn(switch) - fn(None)).T).T
             err = np.max(np.linalg.norm(diff.reshape(pts.shape[0], -1), axis=1)) / (area / (4 * np.pi * r**power))
             worst[name] = max(worst[name], err)
     return worst

@@ -38,9 +38,14 @@ def spanwise_stations(span: float, num_spanwise: int, spacing: str = "cosine") -
     j = np.arange(num_spanwise + 1)
     if spacing == "cosine":
         z = -0.5 * span * np.cos(np.pi * j / num_spanwise)
-        z[num_spanwise // 2] = 0.0 if num_spanwise % 2 == 0 else z[num_spanwise // 2]
     else:
         z = -0.5 * span + span * j / num_spanwise
+    # Bitwise mirror symmetry about mid-span (cos(pi - x) != -cos(x) in floating point): the
+    # symmetric flapping case then stays symmetric to round-off, far-field switches included.
+    half = (num_spanwise + 1) // 2
+    z[num_spanwise - np.arange(half)] = -z[:half]
+    if num_spanwise % 2 == 0:
+        z[num_spanwise // 2] = 0.0
     z[0], z[-1] = -0.5 * span, 0.5 * span
     return z
 

@@ -8,7 +8,8 @@ signature in :mod:`tbem.kernels.reference` (pure NumPy), and the tests keep them
 Far field: with ``far_field_factor = R`` a panel whose area centroid is farther than
 ``R * diameter`` from the receiver is replaced by its point source / point doublet
 (:mod:`tbem.kernels.panels` defines both lengths). ``None`` (the default) keeps every
-evaluation exact. Per-panel errors at the switch distance are measured in
+evaluation exact. Between ``R`` and ``(1 + BLEND) R`` diameters the two forms are blended by a
+smoothstep, so every kernel is continuous in the receiver position. Per-panel errors at the switch distance are measured in
 ``tests/test_kernels_analytic.py``: below 1e-3 of the point-form magnitude for flat panels at
 ``FAR_FIELD_FACTOR_POTENTIAL`` = 15 (potentials) and ``FAR_FIELD_FACTOR_VELOCITY`` = 25
 (velocities), see :mod:`tbem.kernels.panels` (review correction RC4).
@@ -43,6 +44,9 @@ nd2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
 nd3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
 
 
+#: Width of the blend from the exact to the point form, as a fraction of the switch distance.
+BLEND = 0.2
+
 # Rows of PanelSet.table (structure of arrays, one column per panel).
 _CORNERS, _PROJECTED, _CENTROID, _NORMAL, _AREA, _DIAMETER = 0, 12, 24, 27, 30, 31
 
@@ -60,51 +64,72 @@ def _col(t: ti.template(), row: ti.template(), j):
 
 
 @ti.func
-def _is_far(p, j, t: ti.template(), far2: ti.f64) -> ti.i32:
+def _far_weight(p, j, t: ti.template(), far2: ti.f64) -> ti.f64:
+    """Weight of the point form: 0 inside R D, 1 beyond (1 + BLEND) R D, smoothstep between.
+
+    A hard switch makes the induced field jump where a receiver crosses R D, so round-off
+    differences between mirror-image wake nodes become O(far-field error) differences, which a
+    free wake then amplifies; the blend keeps every kernel continuous in the receiver position.
+    """
     r = p - _col(t, _CENTROID, j)
-    return r.dot(r) > far2 * t[_DIAMETER, j] * t[_DIAMETER, j]
+    x = (ti.sqrt(r.dot(r) / (far2 * t[_DIAMETER, j] * t[_DIAMETER, j])) - 1.0) / BLEND
+    x = ti.min(ti.max(x, 0.0), 1.0)
+    return x * x * (3.0 - 2.0 * x)
 
 
 @ti.func
 def _doublet_phi(p, j, t: ti.template(), far2: ti.f64, use_far: ti.template()) -> ti.f64:
+    w = 0.0
+    if ti.static(use_far):
+        w = _far_weight(p, j, t, far2)
     out = 0.0
-    if ti.static(use_far) and _is_far(p, j, t, far2):
-        out = point_doublet_potential(p, _col(t, _CENTROID, j), _col(t, _NORMAL, j), t[_AREA, j])
-    else:
-        out = doublet_quad_potential(p, _col(t, 0, j), _col(t, 3, j), _col(t, 6, j), _col(t, 9, j))
+    if w > 0.0:
+        out = w * point_doublet_potential(p, _col(t, _CENTROID, j), _col(t, _NORMAL, j), t[_AREA, j])
+    if w < 1.0:
+        out += (1.0 - w) * doublet_quad_potential(p, _col(t, 0, j), _col(t, 3, j), _col(t, 6, j), _col(t, 9, j))
     return out
 
 
 @ti.func
 def _source_phi(p, j, t: ti.template(), far2: ti.f64, use_far: ti.template()) -> ti.f64:
+    w = 0.0
+    if ti.static(use_far):
+        w = _far_weight(p, j, t, far2)
     out = 0.0
-    if ti.static(use_far) and _is_far(p, j, t, far2):
-        out = point_source_potential(p, _col(t, _CENTROID, j), t[_AREA, j])
-    else:
-        out = source_quad_potential(p, _col(t, 12, j), _col(t, 15, j), _col(t, 18, j), _col(t, 21, j),
-                                    _col(t, _NORMAL, j))
+    if w > 0.0:
+        out = w * point_source_potential(p, _col(t, _CENTROID, j), t[_AREA, j])
+    if w < 1.0:
+        out += (1.0 - w) * source_quad_potential(p, _col(t, 12, j), _col(t, 15, j), _col(t, 18, j),
+                                                 _col(t, 21, j), _col(t, _NORMAL, j))
     return out
 
 
 @ti.func
 def _doublet_u(p, j, t: ti.template(), far2: ti.f64, use_far: ti.template(), rc: ti.f64,
                model: ti.template(), expo: ti.f64) -> vec3:
+    w = 0.0
+    if ti.static(use_far):
+        w = _far_weight(p, j, t, far2)
     out = vec3(0.0, 0.0, 0.0)
-    if ti.static(use_far) and _is_far(p, j, t, far2):
-        out = point_doublet_velocity(p, _col(t, _CENTROID, j), _col(t, _NORMAL, j), t[_AREA, j])
-    else:
-        out = doublet_quad_velocity(p, _col(t, 0, j), _col(t, 3, j), _col(t, 6, j), _col(t, 9, j), rc, model, expo)
+    if w > 0.0:
+        out = w * point_doublet_velocity(p, _col(t, _CENTROID, j), _col(t, _NORMAL, j), t[_AREA, j])
+    if w < 1.0:
+        out += (1.0 - w) * doublet_quad_velocity(p, _col(t, 0, j), _col(t, 3, j), _col(t, 6, j), _col(t, 9, j),
+                                                 rc, model, expo)
     return out
 
 
 @ti.func
 def _source_u(p, j, t: ti.template(), far2: ti.f64, use_far: ti.template()) -> vec3:
+    w = 0.0
+    if ti.static(use_far):
+        w = _far_weight(p, j, t, far2)
     out = vec3(0.0, 0.0, 0.0)
-    if ti.static(use_far) and _is_far(p, j, t, far2):
-        out = point_source_velocity(p, _col(t, _CENTROID, j), t[_AREA, j])
-    else:
-        out = source_quad_velocity(p, _col(t, 12, j), _col(t, 15, j), _col(t, 18, j), _col(t, 21, j),
-                                   _col(t, _NORMAL, j))
+    if w > 0.0:
+        out = w * point_source_velocity(p, _col(t, _CENTROID, j), t[_AREA, j])
+    if w < 1.0:
+        out += (1.0 - w) * source_quad_velocity(p, _col(t, 12, j), _col(t, 15, j), _col(t, 18, j),
+                                                _col(t, 21, j), _col(t, _NORMAL, j))
     return out
 
 

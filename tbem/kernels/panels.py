@@ -8,7 +8,8 @@ are allowed. Lengths are in metres; nothing here knows about wings.
 Definitions used by the kernels (METHOD.md §2-§3, review corrections RC4 and RC6):
 
 * ``centroid``: the mean of the four corners, the collocation point [Hess & Smith 1967].
-* ``area_centroid``: the area-weighted centroid of the two triangles (P1,P2,P3), (P1,P3,P4).
+* ``area_centroid``: the area-weighted centroid of the two triangles of a diagonal split, averaged
+  over the two splits.
   The far-field expansions are taken about it: about the 4-node mean the far-field error
   falls only like 1/R instead of 1/R² (RC4).
 * ``projected``: the corners projected onto the plane through ``centroid`` normal to ``n``;
@@ -105,13 +106,16 @@ class PanelSet:
             raise ValueError(f"panel {bad} has zero area (corners {corners[bad].tolist()})")
         normal = vector_area / area[:, None]
         centroid = corners.mean(axis=1)
-        # Area-weighted centroid of the two triangles of the split used by the solid angle.
-        t1 = 0.5 * np.linalg.norm(np.cross(p2 - p1, p3 - p1), axis=1)
-        t2 = 0.5 * np.linalg.norm(np.cross(p3 - p1, p4 - p1), axis=1)
-        g1 = (p1 + p2 + p3) / 3.0
-        g2 = (p1 + p3 + p4) / 3.0
-        tsum = t1 + t2
-        area_centroid = (g1 * t1[:, None] + g2 * t2[:, None]) / tsum[:, None]
+        # Area-weighted centroid, averaged over both diagonal splits: a warped quad's centroid then
+        # does not depend on which corner is called P1, so mirror-image panels have mirror-image
+        # centroids (exact symmetry of the far-field forms; the solid angle off the panel does
+        # not depend on the split at all).
+        def split_centroid(a, b, c, d):
+            t1 = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+            t2 = 0.5 * np.linalg.norm(np.cross(c - a, d - a), axis=1)
+            return ((a + b + c) * t1[:, None] + (a + c + d) * t2[:, None]) / (3.0 * (t1 + t2)[:, None])
+
+        area_centroid = 0.5 * (split_centroid(p1, p2, p3, p4) + split_centroid(p2, p3, p4, p1))
         offset = np.einsum("nkc,nc->nk", corners - centroid[:, None, :], normal)
         projected = corners - offset[:, :, None] * normal[:, None, :]
         diameter = np.maximum(np.linalg.norm(d13, axis=1), np.linalg.norm(d24, axis=1))

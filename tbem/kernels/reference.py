@@ -150,12 +150,17 @@ def _doublet_u(p, table, core: VortexCore):
     return u
 
 
-def _far_mask(p, table, far2):
+BLEND = 0.2  # the twin of tbem.kernels.influence.BLEND
+
+
+def _far_weight(p, table, far2):
+    """Smoothstep weight of the point form (0 inside R D, 1 beyond (1 + BLEND) R D); None if all 0."""
     if far2 == 0.0:
         return None
     r = _rel(p, table, 24)
-    mask = _dot(r, r) > far2 * table[31] ** 2
-    return mask if mask.any() else None
+    x = np.clip((np.sqrt(_dot(r, r) / (far2 * table[31] ** 2)) - 1.0) / BLEND, 0.0, 1.0)
+    w = x * x * (3.0 - 2.0 * x)
+    return w if w.any() else None
 
 
 def _point_doublet_phi(p, table):
@@ -185,13 +190,13 @@ def _point_source_u(p, table):
 
 
 def _with_far(exact, point, p, table, far2):
-    mask = _far_mask(p, table, far2)
-    if mask is None:
+    w = _far_weight(p, table, far2)
+    if w is None:
         return exact
     far = point(p, table)
     if isinstance(exact, tuple):
-        return tuple(np.where(mask, f, e) for e, f in zip(exact, far))
-    return np.where(mask, far, exact)
+        return tuple(np.where(w > 0, w * f, 0.0) + (1.0 - w) * e for e, f in zip(exact, far))
+    return np.where(w > 0, w * far, 0.0) + (1.0 - w) * exact
 
 
 # ---- drivers -----------------------------------------------------------------------------------

@@ -1,0 +1,235 @@
+"""Cases: validated, frozen configuration loaded from TOML files (METHOD.md §1, §11).
+
+A case file has the sections ``[wing]``, ``[flow]``, ``[heave]``, ``[pitch]`` and
+``[numerics]``; every key is checked, an unknown key or section is an error that names it and
+lists the allowed ones, and every value is range-checked with its unit. SI units throughout;
+angles are given in degrees in the file (``*_deg``) and held in radians.
+
+Example (the built-in default, :func:`default_case`)::
+
+    [wing]
+    span = 4.0            # s [m]
+    chord = 1.0           # c [m]
+    section = "NACA0012"
+    pitch_axis = 0.25     # fraction of chord from the LE
+
+    [flow]
+    speed = 1.0           # U [m/s]
+    density = 1000.0      # rho [kg/m^3]
+
+    [heave]
+    amplitude = 1.0       # h0 [m]; the paper's heave height is h = 2 h0
+    strouhal = 0.3        # St = f 2 h0 / U (paper eq. 2), or give frequency [Hz]
+
+    [pitch]
+    law = "harmonic"
+    amplitude_deg = 30.0
+    phase_deg = 90.0      # pitch leads heave by 90 deg (feathering)
+
+    [numerics]
+    chordwise = 20        # panels per side
+    spanwise = 16
+    steps_per_period = 40
+    periods = 3
+    wake = "free"         # or "prescribed" (convected with U)
+    core_radius = 0.05    # vortex core r_c [m]
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from tbem.geometry.airfoils import Naca4
+from tbem.validation import InputError, require_choice, require_int, require_positive, require_real
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+WAKE_MODELS = ("free", "prescribed")
+PITCH_LAWS = ("harmonic",)
+
+
+@dataclass(frozen=True)
+class WingConfig:
+    """Rectangular wing. span, chord [m]; pitch_axis [chord from the LE]."""
+
+    span: float = 4.0
+    chord: float = 1.0
+    section: str = "NACA0012"
+    pitch_axis: float = 0.25
+
+    def __post_init__(self):
+        require_positive("wing.span", self.span, unit="m")
+        require_positive("wing.chord", self.chord, unit="m")
+        Naca4.from_code(self.section)
+        require_real("wing.pitch_axis", self.pitch_axis, minimum=0.0, maximum=1.0, unit="chord")
+
+
+@dataclass(frozen=True)
+class FlowConfig:
+    """Onset. speed U [m/s], density rho [kg/m³]."""
+
+    speed: float = 1.0
+    density: float = 1000.0
+
+    def __post_init__(self):
+        require_positive("flow.speed", self.speed, unit="m/s")
+        require_positive("flow.density", self.density, unit="kg/m^3")
+
+
+@dataclass(frozen=True)
+class HeaveConfig:
+    """Sinusoidal heave h(t) = h0 sin(2 pi f t): amplitude h0 [m], and strouhal or frequency [Hz]."""
+
+    amplitude: float = 1.0
+    strouhal: float | None = 0.3
+    frequency: float | None = None
+
+    def __post_init__(self):
+        require_positive("heave.amplitude", self.amplitude, unit="m")
+        if (self.strouhal is None) == (self.frequency is None):
+            raise InputError("[heave] needs exactly one of 'strouhal' (St = f 2 h0 / U) and 'frequency' [Hz]")
+        if self.strouhal is not None:
+            require_real("heave.strouhal", self.strouhal, minimum=0.0, maximum=5.0, include_minimum=False)
+        if self.frequency is not None:
+            require_positive("heave.frequency", self.frequency, unit="Hz")
+
+    def frequency_for(self, speed: float) -> float:
+        """f [Hz]: given, or from St = f 2 h0 / U (paper eq. 2)."""
+        return self.frequency if self.frequency is not None else self.strouhal * speed / (2.0 * self.amplitude)
+
+
+@dataclass(frozen=True)
+class PitchConfig:
+    """Pitch law. harmonic: theta = theta0 sin(2 pi f t + psi), amplitude_deg, phase_deg [deg]."""
+
+    law: str = "harmonic"
+    amplitude_deg: float = 30.0
+    phase_deg: float = 90.0
+
+    def __post_init__(self):
+        require_choice("pitch.law", self.law, PITCH_LAWS)
+        require_real("pitch.amplitude_deg", self.amplitude_deg, minimum=0.0, maximum=80.0, unit="deg")
+        require_real("pitch.phase_deg", self.phase_deg, minimum=-360.0, maximum=360.0, unit="deg")
+
+    @property
+    def amplitude(self) -> float:
+        """theta0 [rad]."""
+        return math.radians(self.amplitude_deg)
+
+    @property
+    def phase(self) -> float:
+        """psi [rad]."""
+        return math.radians(self.phase_deg)
+
+
+@dataclass(frozen=True)
+class NumericsConfig:
+    """Discretisation: panels per side, spanwise panels, steps per period, periods, wake model,
+    vortex core radius r_c [m] (None: 0.05 chord), Kutta-strip length factor epsilon."""
+
+    chordwise: int = 20
+    spanwise: int = 16
+    steps_per_period: int = 40
+    periods: int = 3
+    wake: str = "free"
+    core_radius: float | None = None
+    kutta_strip: float = 0.25
+    spanwise_spacing: str = "cosine"
+
+    def __post_init__(self):
+        require_int("numerics.chordwise", self.chordwise, minimum=4)
+        require_int("numerics.spanwise", self.spanwise, minimum=4)
+        require_int("numerics.steps_per_period", self.steps_per_period, minimum=8)
+        require_int("numerics.periods", self.periods, minimum=1, maximum=200)
+        require_choice("numerics.wake", self.wake, WAKE_MODELS)
+        if self.core_radius is not None:
+            require_real("numerics.core_radius", self.core_radius, minimum=0.0, unit="m")
+        require_real("numerics.kutta_strip", self.kutta_strip, minimum=0.01, maximum=1.0)
+        require_choice("numerics.spanwise_spacing", self.spanwise_spacing, ("cosine", "uniform"))
+
+
+@dataclass(frozen=True)
+class Case:
+    """A complete flapping-wing case."""
+
+    wing: WingConfig = field(default_factory=WingConfig)
+    flow: FlowConfig = field(default_factory=FlowConfig)
+    heave: HeaveConfig = field(default_factory=HeaveConfig)
+    pitch: PitchConfig = field(default_factory=PitchConfig)
+    numerics: NumericsConfig = field(default_factory=NumericsConfig)
+
+    @property
+    def frequency(self) -> float:
+        """Flapping frequency f [Hz]."""
+        return self.heave.frequency_for(self.flow.speed)
+
+    @property
+    def strouhal(self) -> float:
+        """St = f 2 h0 / U (paper eq. 2). [-]"""
+        return self.frequency * 2.0 * self.heave.amplitude / self.flow.speed
+
+    @property
+    def reduced_frequency(self) -> float:
+        """k = omega c / (2 U). [-]"""
+        return math.pi * self.frequency * self.wing.chord / self.flow.speed
+
+    @property
+    def core_radius(self) -> float:
+        """Vortex core radius r_c [m] (default 0.05 c, METHOD.md §11)."""
+        return 0.05 * self.wing.chord if self.numerics.core_radius is None else self.numerics.core_radius
+
+    def to_dict(self) -> dict:
+        """Nested plain dict (round-trips through :meth:`from_dict`; stored in every output)."""
+        return {s.name: {k: v for k, v in dataclasses.asdict(getattr(self, s.name)).items() if v is not None}
+                for s in dataclasses.fields(self)}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "Case":
+        """Build a case from nested dicts; unknown sections or keys are errors that name them."""
+        if not isinstance(data, dict):
+            raise InputError(f"a case must be a table of sections, got {type(data).__name__}")
+        sections = {f.name: f.type for f in dataclasses.fields(cls)}
+        classes = {"wing": WingConfig, "flow": FlowConfig, "heave": HeaveConfig, "pitch": PitchConfig,
+                   "numerics": NumericsConfig}
+        unknown = sorted(set(data) - set(sections))
+        if unknown:
+            raise InputError(f"unknown case section(s) {unknown}: allowed sections are {sorted(sections)}")
+        parts = {}
+        for name, klass in classes.items():
+            values = data.get(name, {})
+            if not isinstance(values, dict):
+                raise InputError(f"[{name}] must be a table of keys, got {values!r}")
+            allowed = {f.name for f in dataclasses.fields(klass)}
+            bad = sorted(set(values) - allowed)
+            if bad:
+                raise InputError(f"unknown key(s) {bad} in [{name}]: allowed keys are {sorted(allowed)}")
+            if name == "heave" and "frequency" in values and "strouhal" not in values:
+                values = {**values, "strouhal": None}
+            parts[name] = klass(**values)
+        return cls(**parts)
+
+
+def load_case(path: str | Path) -> Case:
+    """Read and validate a TOML case file."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise InputError(f"case file {str(path)!r} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"case file {str(path)!r} is not valid TOML: {exc}") from None
+    return Case.from_dict(data)
+
+
+def default_case() -> Case:
+    """The built-in default: s/c = 4, h0 = c (h/c = 2), St = 0.3, harmonic pitch 30 deg at +90 deg,
+    coarse enough to run in about a minute on 2 cores."""
+    return Case()

@@ -1,0 +1,97 @@
+"""Everything a flapping run writes: VTK series, history.nc and summary.json (all atomic).
+
+Layout of the output folder::
+
+    summary.json    C_T, C_P, eta, ... the case and the tbem version (written last, on success)
+    history.nc      time histories with units and long names (xarray / NetCDF4 via h5netcdf)
+    vtk/body.pvd    ParaView time series of the body (cell data mu, sigma, Cp)
+    vtk/wake.pvd    ParaView time series of the wake sheet incl. the Kutta strip (cell data mu)
+    vtk/*.vtp       the snapshots those series list
+
+A run that stops early never leaves a summary: an old ``summary.json`` is removed when a new run
+starts in the same folder, and the new one is written only after the last step.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from tbem import __version__
+from tbem.io.atomic import atomic_path, write_json, write_text
+from tbem.io.vtk import write_surface
+
+
+def pvd_text(entries: list[tuple[float, str]]) -> str:
+    """A ParaView collection (.pvd) listing (time [s], relative file name) pairs."""
+    rows = "\n".join(f'    <DataSet timestep="{t:.12g}" group="" part="0" file={quoteattr(name)}/>' for t, name in entries)
+    return ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">\n'
+            f"  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n")
+
+
+class RunWriter:
+    """Observer of a :class:`tbem.unsteady.Simulation` that writes its outputs.
+
+    Parameters
+    ----------
+    out_dir : path
+        Output folder (created).
+    vtk_every : int
+        Write body and wake snapshots every this many steps (0: none); the last step always.
+    """
+
+    def __init__(self, out_dir, vtk_every: int = 1) -> None:
+        self.out_dir = Path(out_dir)
+        self.vtk_dir = self.out_dir / "vtk"
+        self.vtk_every = int(vtk_every)
+        self.vtk_dir.mkdir(parents=True, exist_ok=True)
+        (self.out_dir / "summary.json").unlink(missing_ok=True)
+        self.body_entries: list[tuple[float, str]] = []
+        self.wake_entries: list[tuple[float, str]] = []
+
+    def _meta(self, sim) -> dict:
+        return {"tbem_version": __version__, "case": json.dumps(sim.case.to_dict())}
+
+    def snapshot(self, sim) -> None:
+        """Write the body and the wake at the current solve instant t_n."""
+        step = sim.last
+        n = sim.n
+        t = step.state.t
+        body_nodes = step.state.to_frame_a(sim.wing.surface.nodes)
+        name = f"body_{n:06d}.vtp"
+        write_surface(self.vtk_dir / name, body_nodes, {"mu": step.mu, "sigma": step.sigma, "Cp": step.cp}, self._meta(sim))
+        self.body_entries.append((t, name))
+        # The frozen rows (oldest first), then the Kutta strip from its far edge to the TE.
+        wake = sim.wake
+        te = step.state.to_frame_a(sim.te_body)
+        nodes = np.concatenate([wake.active_nodes, te[None]], axis=0)
+        mu = np.concatenate([wake.active_mu, step.mu_kutta[None]], axis=0)
+        if nodes.shape[0] >= 2:
+            name = f"wake_{n:06d}.vtp"
+            write_surface(self.vtk_dir / name, nodes, {"mu": mu.reshape(-1)}, self._meta(sim))
+            self.wake_entries.append((t, name))
+
+    def __call__(self, sim) -> None:
+        """Per-step observer (see :attr:`tbem.unsteady.Simulation.observers`)."""
+        n = sim.n
+        if self.vtk_every and (n % self.vtk_every == 0 or n == sim.num_steps - 1):
+            self.snapshot(sim)
+
+    def finish(self, sim, summary: dict) -> dict:
+        """Write the series files, history.nc and (last) summary.json; return the paths."""
+        from tbem.results import history_dataset
+
+        paths = {}
+        if self.body_entries:
+            paths["body_series"] = write_text(self.vtk_dir / "body.pvd", pvd_text(self.body_entries))
+        if self.wake_entries:
+            paths["wake_series"] = write_text(self.vtk_dir / "wake.pvd", pvd_text(self.wake_entries))
+        ds = history_dataset(sim)
+        with atomic_path(self.out_dir / "history.nc") as tmp:
+            ds.to_netcdf(tmp, engine="h5netcdf")
+        paths["history"] = self.out_dir / "history.nc"
+        paths["summary"] = write_json(self.out_dir / "summary.json", summary)
+        return paths

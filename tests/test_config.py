@@ -1,0 +1,69 @@
+"""Case files: defaults, round trip, and errors that name the bad key or value."""
+
+import pytest
+
+from tbem.config import Case, default_case, load_case
+from tbem.validation import InputError
+
+GOOD = """
+[wing]
+span = 6.0
+chord = 1.0
+[flow]
+speed = 2.0
+[heave]
+amplitude = 1.0
+strouhal = 0.4
+[pitch]
+amplitude_deg = 20
+[numerics]
+chordwise = 8
+spanwise = 8
+steps_per_period = 20
+periods = 2
+wake = "prescribed"
+"""
+
+
+def test_load_and_round_trip(tmp_path):
+    path = tmp_path / "case.toml"
+    path.write_text(GOOD)
+    case = load_case(path)
+    assert case.wing.span == 6.0 and case.flow.density == 1000.0 and case.numerics.wake == "prescribed"
+    assert case.strouhal == pytest.approx(0.4)
+    assert case.frequency == pytest.approx(0.4 * 2.0 / 2.0)  # St = f 2 h0 / U
+    assert case.core_radius == pytest.approx(0.05)
+    assert Case.from_dict(case.to_dict()) == case
+
+
+def test_frequency_instead_of_strouhal():
+    case = Case.from_dict({"heave": {"amplitude": 0.5, "frequency": 0.2}})
+    assert case.strouhal == pytest.approx(0.2 * 1.0 / 1.0)
+
+
+def test_default_case_is_the_brief():
+    case = default_case()
+    assert case.wing.span / case.wing.chord == 4 and case.heave.amplitude == case.wing.chord
+    assert case.strouhal == pytest.approx(0.3) and case.pitch.phase_deg == 90
+
+
+@pytest.mark.parametrize(
+    "data,needle",
+    [({"wing": {"spam": 1}}, "spam"), ({"wings": {}}, "wings"), ({"wing": {"span": -1}}, "wing.span"),
+     ({"heave": {"strouhal": 0}}, "heave.strouhal"), ({"heave": {"strouhal": float("nan")}}, "heave.strouhal"),
+     ({"heave": {"strouhal": 0.3, "frequency": 1.0}}, "exactly one"), ({"pitch": {"law": "magic"}}, "pitch.law"),
+     ({"numerics": {"wake": "frozen"}}, "numerics.wake"), ({"numerics": {"chordwise": 2}}, "numerics.chordwise"),
+     ({"wing": {"section": "NACA123"}}, "section")],
+)
+def test_bad_cases(data, needle):
+    with pytest.raises(InputError, match=needle):
+        Case.from_dict(data)
+
+
+def test_bad_files(tmp_path):
+    with pytest.raises(InputError, match="does not exist"):
+        load_case(tmp_path / "missing.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[wing\nspan = ")
+    with pytest.raises(InputError, match="not valid TOML"):
+        load_case(bad)
