@@ -134,6 +134,9 @@ class Simulation:
             "moment": np.zeros((n_t, 3)), "mu_kutta": np.zeros((n_t, n_s)),
         }
         self.step_seconds = np.zeros(n_t)
+        #: Seconds spent per phase of the steps so far: wake influence on the body (D_n mu_w),
+        #: the LU solve, loads, and wake roll-up (velocity evaluation and convection).
+        self.phase_seconds = {"influence": 0.0, "solve": 0.0, "loads": 0.0, "rollup": 0.0}
         self.last: StepResult | None = None
         #: Callables ``f(sim)`` run each step after the solve and the loads, before the wake moves:
         #: they see the body and the wake at the same instant t_n (``sim.n`` is the step index).
@@ -176,6 +179,7 @@ class Simulation:
         a_a = pb.vector_area @ R.T
         onset = np.array([U, 0.0, 0.0]) - state.point_velocity(c_a)  # U e_x - V_B
         sigma = -np.einsum("nk,nk->n", n_a, onset)  # n·(V_B - U e_x)
+        t_phase = time.perf_counter()
         rhs = -self.system.B @ sigma
         if not np.all(np.isfinite(self.wake.active_nodes)):
             raise SimulationDiverged(f"step {n} (t = {t:.6g} s): wake nodes are not finite; likely cause: a node "
@@ -184,7 +188,9 @@ class Simulation:
         if wake_panels is not None:
             rhs -= self.kernels.doublet_potential(c_a, wake_panels, self.wake.active_mu.ravel(),
                                                   far_field_factor=self._ff_pot)
+        t_solve = time.perf_counter()
         mu = scipy.linalg.lu_solve(self._lu, rhs, check_finite=False)
+        t_loads = time.perf_counter()
         if not np.all(np.isfinite(mu)):
             raise SimulationDiverged(f"step {n} (t = {t:.6g} s): the doublet solution is not finite; "
                                      "likely cause: a wake panel crossed the body (reduce the time step or raise the core radius)")
@@ -208,6 +214,11 @@ class Simulation:
         hist["force"][n], hist["moment"][n], hist["mu_kutta"][n] = force, moment, mu_k
 
         self.last = StepResult(state, mu, sigma, cp, mu_k, force, moment)
+        t_roll = time.perf_counter()
+        ph = self.phase_seconds
+        ph["influence"] += t_solve - t_phase
+        ph["solve"] += t_loads - t_solve
+        ph["loads"] += t_roll - t_loads
         for observer in self.observers:
             observer(self)
 
@@ -224,7 +235,9 @@ class Simulation:
         if not np.all(np.isfinite(self.wake.active_nodes)):
             raise SimulationDiverged(f"step {n} (t = {t:.6g} s): wake nodes are not finite after convection")
 
-        self.step_seconds[n] = time.perf_counter() - t_start
+        now = time.perf_counter()
+        ph["rollup"] += now - t_roll
+        self.step_seconds[n] = now - t_start
         self.n += 1
         return self.last
 
