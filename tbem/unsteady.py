@@ -80,9 +80,13 @@ class Simulation:
     far_field : bool
         Use the point-source/doublet forms far from wake/body panels in the per-step
         evaluations (the body matrices are always exact).
+    motion : callable or None
+        ``motion(t) -> BodyState`` replacing the case's heave and pitch (e.g. an impulsive start
+        at constant incidence); the time step still comes from the case's frequency and
+        ``steps_per_period``.
     """
 
-    def __init__(self, case: Case, *, backend: str = "taichi", far_field: bool = True) -> None:
+    def __init__(self, case: Case, *, backend: str = "taichi", far_field: bool = True, motion=None) -> None:
         self.case = case
         w, nm = case.wing, case.numerics
         self.wing = rectangular_wing(w.span, w.chord, w.section, num_chordwise=nm.chordwise,
@@ -97,6 +101,7 @@ class Simulation:
         self.num_steps = nm.steps_per_period * nm.periods
         self.heave = SinusoidalHeave(case.heave.amplitude, self.frequency)
         self.pitch = HarmonicPitch(case.pitch.amplitude, case.pitch.phase, self.frequency)
+        self.motion = motion
         self.core = VortexCore(case.core_radius, "vatistas", 2.0)
         self.free_wake = nm.wake == "free"
         self._ff_pot = FAR_FIELD_FACTOR_POTENTIAL if far_field else None
@@ -124,7 +129,7 @@ class Simulation:
         self.setup_seconds = time.perf_counter() - t0
 
         self.wake = Wake(self.num_steps + 1, self.wing.num_spanwise)
-        self.wake.start(prescribed_state(0.0, self.heave, self.pitch).to_frame_a(self.strip_end_body))
+        self.wake.start(self.state_at(0.0).to_frame_a(self.strip_end_body))
         self.n = 0
         self._mu_history: list[np.ndarray] = []
         n_t, n_s = self.num_steps, self.wing.num_spanwise
@@ -149,7 +154,9 @@ class Simulation:
         return self.n < self.num_steps
 
     def state_at(self, t: float) -> BodyState:
-        """Prescribed body state at time t [s]."""
+        """Body state at time t [s] (the case's heave and pitch, or ``motion``)."""
+        if self.motion is not None:
+            return self.motion(t)
         return prescribed_state(t, self.heave, self.pitch)
 
     def body_corners(self, state: BodyState) -> np.ndarray:
