@@ -77,11 +77,14 @@ def main(argv=None):
             b = run_peer(args.peer, nc, ns)
             a2 = run_tbem(nc, ns)
             b2 = run_peer(args.peer, nc, ns)
-            key = next(k for k in b if "step" in k)
+            key = "step_last_cycle_mean_s"  # the peer's mean step time over the last cycle
+            print(f"peer {mesh}: {b['body_panels']} body panels, {b['wake_panels_final']} wake panels, "
+                  f"{b[key]:.3f} s/step (last cycle), run {b['run_s']:.1f} s, C_T = {b['CT_swept_area']:.4f}")
+            print(f"A B A B s/step: tbem {a['s_per_step_last_period']:.3f}, peer {b[key]:.3f}, "
+                  f"tbem {a2['s_per_step_last_period']:.3f}, peer {b2[key]:.3f}")
             tb = 0.5 * (a["s_per_step_last_period"] + a2["s_per_step_last_period"])
             tp = 0.5 * (b[key] + b2[key])
-            print(f"peer {mesh}: {json.dumps(b)}")
-            print(f"ratio tbem / peer s/step (A B A B means): {tb / tp:.2f}", flush=True)
+            print(f"ratio tbem / peer s/step (means of the A B A B runs): {tb / tp:.2f}", flush=True)
 
 
 if __name__ == "__main__":

@@ -154,6 +154,12 @@ def _run_unsteady(args) -> int:
     per = summary["periodicity_error"]
     print(f"  C_T = {summary['C_T']:.4f} (swept area s*2h0)   C_P = {summary['C_P']:.4f}   eta = {summary['eta']:.4f}"
           f"   C_T,chord = {summary['C_T_chord']:.4f}")
+    print(f"  eta is on the {summary['eta_definition']}; eta_hydro = {summary['eta_hydro']:.4f}, "
+          f"eta_heave = {summary['eta_heave']:.4f}")
+    pitch = summary["pitch"]
+    print(f"  pitch law {pitch['law']}: theta amplitude {pitch['theta_amplitude_deg']:.2f} deg"
+          + (f", K* = {pitch['K_star']:.4g}, I* = {pitch['I_star']:.4g}, omega_n/omega = {pitch['omega_n_over_omega']:.3g}, "
+             f"in-water damping ratio {pitch['damping_ratio_in_water']:.3g}" if pitch["law"] == "passive" else ""))
     print(f"  means over period {summary['periods_run']}; period-to-period change of thrust "
           + (f"{100 * per:.2f}%" if per is not None else "n/a (one period)")
           + f"; {summary['seconds_per_step_last_period']:.3f} s/step in the last period")

@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from tbem.geometry.airfoils import Naca4
+from tbem.pitch_laws import PITCH_LAWS
 from tbem.validation import InputError, require_choice, require_int, require_positive, require_real
 
 if sys.version_info >= (3, 11):
@@ -52,7 +53,6 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 WAKE_MODELS = ("free", "prescribed")
-PITCH_LAWS = ("harmonic",)
 
 
 @dataclass(frozen=True)
@@ -85,14 +85,30 @@ class FlowConfig:
 
 @dataclass(frozen=True)
 class HeaveConfig:
-    """Sinusoidal heave h(t) = h0 sin(2 pi f t): amplitude h0 [m], and strouhal or frequency [Hz]."""
+    """Heave. Sinusoid h = h0 sin(2 pi f t): ``amplitude`` h0 [m] and one of ``strouhal``
+    (St = f 2 h0 / U, paper eq. 2) or ``frequency`` [Hz]. Or a measured series: ``series`` (CSV of
+    t [s], h [m]; relative to the case file), its reference ``period`` [s] (time steps and means
+    are per period) and ``amplitude`` as the reference h0 of the swept area S = s 2 h0."""
 
     amplitude: float = 1.0
-    strouhal: float | None = 0.3
+    strouhal: float | None = None
     frequency: float | None = None
+    series: str | None = None
+    period: float | None = None
 
     def __post_init__(self):
         require_positive("heave.amplitude", self.amplitude, unit="m")
+        if self.series is not None:
+            if self.strouhal is not None or self.frequency is not None:
+                raise InputError("[heave] with 'series' takes 'period' (and 'amplitude'), not 'strouhal' or 'frequency'")
+            if self.period is None:
+                raise InputError("[heave] with 'series' needs 'period' [s]: the reference period of steps and means")
+            require_positive("heave.period", self.period, unit="s")
+            return
+        if self.period is not None:
+            raise InputError("[heave] 'period' goes with 'series'; a sinusoid takes 'strouhal' or 'frequency'")
+        if self.strouhal is None and self.frequency is None:
+            object.__setattr__(self, "strouhal", 0.3)
         if (self.strouhal is None) == (self.frequency is None):
             raise InputError("[heave] needs exactly one of 'strouhal' (St = f 2 h0 / U) and 'frequency' [Hz]")
         if self.strouhal is not None:
@@ -101,31 +117,58 @@ class HeaveConfig:
             require_positive("heave.frequency", self.frequency, unit="Hz")
 
     def frequency_for(self, speed: float) -> float:
-        """f [Hz]: given, or from St = f 2 h0 / U (paper eq. 2)."""
+        """f [Hz]: given, from St = f 2 h0 / U (paper eq. 2), or 1 / period for a series."""
+        if self.series is not None:
+            return 1.0 / self.period
         return self.frequency if self.frequency is not None else self.strouhal * speed / (2.0 * self.amplitude)
 
 
 @dataclass(frozen=True)
 class PitchConfig:
-    """Pitch law. harmonic: theta = theta0 sin(2 pi f t + psi), amplitude_deg, phase_deg [deg]."""
+    """Pitch law and its parameters (``law`` = "harmonic", "active" or "passive").
+
+    harmonic: theta = theta0 sin(2 pi f t + psi): ``amplitude_deg`` (30), ``phase_deg`` (90).
+    active (paper eqs. 6-8): ``a_max_deg`` A in (0, 90), ``variant`` "seed" (default) or "exact".
+    passive (paper eq. 4, about the pitch axis): ``stiffness`` K [N m/rad] or
+    ``stiffness_over_density`` K/rho [m⁵/(s² rad)] as on the paper's charts (dimensional);
+    ``damping_ratio`` zeta (1: critical, C = 2 zeta sqrt(I K), eq. 5); ``inertia`` I [kg m²] or an
+    aluminium shell of ``shell_thickness`` t_sh [m] (default 0.01 c) and ``shell_density``
+    (2700 kg/m³); ``coupling`` "added-inertia" (default, stable) or "explicit" (the paper's).
+
+    Which keys a law takes, and their checks, belong to the law (:mod:`tbem.pitch_laws`).
+    """
 
     law: str = "harmonic"
-    amplitude_deg: float = 30.0
-    phase_deg: float = 90.0
+    amplitude_deg: float | None = None
+    phase_deg: float | None = None
+    a_max_deg: float | None = None
+    variant: str | None = None
+    stiffness: float | None = None
+    stiffness_over_density: float | None = None
+    damping_ratio: float | None = None
+    inertia: float | None = None
+    shell_thickness: float | None = None
+    shell_density: float | None = None
+    coupling: str | None = None
 
     def __post_init__(self):
         require_choice("pitch.law", self.law, PITCH_LAWS)
-        require_real("pitch.amplitude_deg", self.amplitude_deg, minimum=0.0, maximum=80.0, unit="deg")
-        require_real("pitch.phase_deg", self.phase_deg, minimum=-360.0, maximum=360.0, unit="deg")
+        law = PITCH_LAWS[self.law]
+        given = {f.name for f in dataclasses.fields(self) if f.name != "law" and getattr(self, f.name) is not None}
+        stray = sorted(given - set(law.config_keys))
+        if stray:
+            raise InputError(f"key(s) {stray} do not apply to pitch law {self.law!r}: its keys are "
+                             f"{sorted(law.config_keys)}")
+        law.validate(self)
 
     @property
     def amplitude(self) -> float:
-        """theta0 [rad]."""
+        """Harmonic theta0 [rad]."""
         return math.radians(self.amplitude_deg)
 
     @property
     def phase(self) -> float:
-        """psi [rad]."""
+        """Harmonic psi [rad]."""
         return math.radians(self.phase_deg)
 
 
@@ -164,6 +207,9 @@ class Case:
     heave: HeaveConfig = field(default_factory=HeaveConfig)
     pitch: PitchConfig = field(default_factory=PitchConfig)
     numerics: NumericsConfig = field(default_factory=NumericsConfig)
+
+    def __post_init__(self):
+        PITCH_LAWS[self.pitch.law].validate_case(self)
 
     @property
     def frequency(self) -> float:
@@ -210,8 +256,6 @@ class Case:
             bad = sorted(set(values) - allowed)
             if bad:
                 raise InputError(f"unknown key(s) {bad} in [{name}]: allowed keys are {sorted(allowed)}")
-            if name == "heave" and "frequency" in values and "strouhal" not in values:
-                values = {**values, "strouhal": None}
             parts[name] = klass(**values)
         return cls(**parts)
 
@@ -226,6 +270,11 @@ def load_case(path: str | Path) -> Case:
         raise InputError(f"case file {str(path)!r} does not exist") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"case file {str(path)!r} is not valid TOML: {exc}") from None
+    heave = data.get("heave")
+    if isinstance(heave, dict) and isinstance(heave.get("series"), str):
+        series = Path(heave["series"])
+        if not series.is_absolute():
+            data = {**data, "heave": {**heave, "series": str((path.parent / series).resolve())}}
     return Case.from_dict(data)
 
 

@@ -1,8 +1,8 @@
-"""Prescribed kinematics: heave and pitch histories, body pose and body-point velocities.
+"""Rigid-body state of the wing: pose and body-point velocities (METHOD.md §1).
 
-METHOD.md §1, paper §2.1: heave h(t) = h0 sin(omega t); harmonic pitch
-theta(t) = theta0 sin(omega t + psi), nose up, about the pitch axis; the geometric angle of
-attack at the pivot is alpha = theta - atan(hdot / U) (paper eq. 1). In frame A (onset +U e_x)
+Heave histories live in :mod:`tbem.heave`, pitch laws in :mod:`tbem.pitch_laws`; this module
+combines one instant of both. The geometric angle of attack at the pivot is
+alpha = theta - atan(hdot / U) (paper eq. 1). In frame A (onset +U e_x)
 the pivot is at X_p = (0, h, 0), the body rotates with omega_b = -thetadot e_z, and a body
 point x moves with V_B(x) = hdot e_y + omega_b x (x - X_p).
 """
@@ -15,41 +15,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from tbem.frames import pitch_rotation
-
-
-@dataclass(frozen=True)
-class SinusoidalHeave:
-    """h(t) = h0 sin(omega t). amplitude h0 [m], frequency f [Hz]."""
-
-    amplitude: float
-    frequency: float
-
-    @property
-    def omega(self) -> float:
-        """Circular frequency 2 pi f. [rad/s]"""
-        return 2.0 * math.pi * self.frequency
-
-    def __call__(self, t: float) -> tuple[float, float, float]:
-        """(h [m], hdot [m/s], hddot [m/s²]) at time t [s]."""
-        w = self.omega
-        return (self.amplitude * math.sin(w * t), self.amplitude * w * math.cos(w * t),
-                -self.amplitude * w * w * math.sin(w * t))
-
-
-@dataclass(frozen=True)
-class HarmonicPitch:
-    """theta(t) = theta0 sin(omega t + psi), nose up. amplitude theta0 [rad], phase psi [rad], f [Hz]."""
-
-    amplitude: float
-    phase: float
-    frequency: float
-
-    def __call__(self, t: float) -> tuple[float, float, float]:
-        """(theta [rad], thetadot [rad/s], thetaddot [rad/s²]) at time t [s]."""
-        w = 2.0 * math.pi * self.frequency
-        a = w * t + self.phase
-        return (self.amplitude * math.sin(a), self.amplitude * w * math.cos(a),
-                -self.amplitude * w * w * math.sin(a))
 
 
 @dataclass(frozen=True)
@@ -100,10 +65,3 @@ class BodyState:
     def angle_of_attack(self, speed: float) -> float:
         """alpha = theta - atan(hdot / U) at the pivot (paper eq. 1). [rad]"""
         return self.theta - math.atan2(self.hdot, speed)
-
-
-def prescribed_state(t: float, heave: SinusoidalHeave, pitch: HarmonicPitch) -> BodyState:
-    """Body state at t of a prescribed heave + pitch motion."""
-    h, hd, hdd = heave(t)
-    th, thd, thdd = pitch(t)
-    return BodyState(t, h, hd, hdd, th, thd, thdd)

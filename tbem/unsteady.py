@@ -33,8 +33,10 @@ from tbem.forces import tangential
 from tbem.geometry.wing import rectangular_wing
 from tbem.kernels import PanelSet, VortexCore, get_backend
 from tbem.kernels.panels import FAR_FIELD_FACTOR_POTENTIAL, FAR_FIELD_FACTOR_VELOCITY
-from tbem.kinematics import BodyState, HarmonicPitch, SinusoidalHeave, prescribed_state
+from tbem.heave import SinusoidalHeave, TabulatedHeave
+from tbem.kinematics import BodyState
 from tbem.morino import BodySystem
+from tbem.pitch_laws import PITCH_LAWS, PitchDiverged, PitchState
 from tbem.surface_gradient import gradient_operator
 from tbem.wake import Wake
 
@@ -99,8 +101,12 @@ class Simulation:
         self.period = 1.0 / self.frequency
         self.dt = self.period / nm.steps_per_period
         self.num_steps = nm.steps_per_period * nm.periods
-        self.heave = SinusoidalHeave(case.heave.amplitude, self.frequency)
-        self.pitch = HarmonicPitch(case.pitch.amplitude, case.pitch.phase, self.frequency)
+        if case.heave.series is not None:
+            self.heave = TabulatedHeave.from_csv(case.heave.series)
+            self.heave.check_covers(self.num_steps * self.dt, self.dt)
+        else:
+            self.heave = SinusoidalHeave(case.heave.amplitude, self.frequency)
+        self.pitch_law = PITCH_LAWS[case.pitch.law].from_case(case, self.heave)
         self.motion = motion
         self.core = VortexCore(case.core_radius, "vatistas", 2.0)
         self.free_wake = nm.wake == "free"
@@ -126,6 +132,8 @@ class Simulation:
         W = self.kernels.doublet_potential_matrix(self.panels_body.centroid, PanelSet.from_corners(self.strip_corners_body))
         self._lu = self.system.kutta_factor(W, self.upper, self.lower)
         self.gradient = gradient_operator(surface)
+        self.pitch_law.prepare(self.dt, self.added_inertia)
+        self.pitch_state = self.pitch_law.initial(0.0)
         self.setup_seconds = time.perf_counter() - t0
 
         self.wake = Wake(self.num_steps + 1, self.wing.num_spanwise)
@@ -135,7 +143,7 @@ class Simulation:
         n_t, n_s = self.num_steps, self.wing.num_spanwise
         self.history = {
             "t": np.zeros(n_t), "h": np.zeros(n_t), "hdot": np.zeros(n_t), "theta": np.zeros(n_t),
-            "thetadot": np.zeros(n_t), "alpha": np.zeros(n_t), "force": np.zeros((n_t, 3)),
+            "thetadot": np.zeros(n_t), "thetaddot": np.zeros(n_t), "alpha": np.zeros(n_t), "force": np.zeros((n_t, 3)),
             "moment": np.zeros((n_t, 3)), "mu_kutta": np.zeros((n_t, n_s)),
         }
         self.step_seconds = np.zeros(n_t)
@@ -153,11 +161,26 @@ class Simulation:
         """True while steps remain."""
         return self.n < self.num_steps
 
-    def state_at(self, t: float) -> BodyState:
-        """Body state at time t [s] (the case's heave and pitch, or ``motion``)."""
+    def state_at(self, t: float, pitch: PitchState | None = None) -> BodyState:
+        """Body state at time t [s]: the heave there with ``pitch`` (default: the current pitch
+        state), or the ``motion`` override."""
         if self.motion is not None:
             return self.motion(t)
-        return prescribed_state(t, self.heave, self.pitch)
+        h, hd, hdd = self.heave(t)
+        p = self.pitch_state if pitch is None else pitch
+        return BodyState(t, h, hd, hdd, p.theta, p.thetadot, p.thetaddot)
+
+    def added_inertia(self) -> float:
+        """BEM added inertia about the pitch axis, with the Kutta strip (RC2, RC3). [kg m²]
+
+        sigma_theta = n·(-e_z x (x - X_p)) is the normal velocity of a unit nose-up rate,
+        mu_theta = -(C + W E)^-1 B sigma_theta its potential, I_a = -rho sum mu_theta sigma_theta A.
+        """
+        pb = self.panels_body
+        c, n = pb.centroid, pb.normal
+        sigma_theta = n[:, 0] * c[:, 1] - n[:, 1] * c[:, 0]  # n·(y, -x, 0)
+        mu_theta = -scipy.linalg.lu_solve(self._lu, self.system.B @ sigma_theta)
+        return float(-self.density * np.sum(mu_theta * sigma_theta * pb.area))
 
     def body_corners(self, state: BodyState) -> np.ndarray:
         """Body panel corners in frame A at ``state``, (N, 4, 3). [m]"""
@@ -216,7 +239,7 @@ class Simulation:
 
         hist = self.history
         hist["t"][n], hist["h"][n], hist["hdot"][n] = t, state.h, state.hdot
-        hist["theta"][n], hist["thetadot"][n] = state.theta, state.thetadot
+        hist["theta"][n], hist["thetadot"][n], hist["thetaddot"][n] = state.theta, state.thetadot, state.thetaddot
         hist["alpha"][n] = state.angle_of_attack(U)
         hist["force"][n], hist["moment"][n], hist["mu_kutta"][n] = force, moment, mu_k
 
@@ -237,6 +260,10 @@ class Simulation:
         else:
             velocity = np.broadcast_to(np.array([U, 0.0, 0.0]), nodes.shape)
         self.wake.convect(velocity, dt)
+        try:
+            self.pitch_state = self.pitch_law.advance(t + dt, -moment[2])  # M_theta = -M_z at t_n
+        except PitchDiverged as exc:
+            raise SimulationDiverged(f"step {n} (t = {t:.6g} s): {exc}") from None
         next_state = self.state_at(t + dt)
         self.wake.shed(next_state.to_frame_a(self.strip_end_body), mu_k)
         if not np.all(np.isfinite(self.wake.active_nodes)):
@@ -246,7 +273,34 @@ class Simulation:
         ph["rollup"] += now - t_roll
         self.step_seconds[n] = now - t_start
         self.n += 1
+        if self.n % self.case.numerics.steps_per_period == 0:
+            self._check_periodicity()
         return self.last
+
+    def period_thrusts(self) -> np.ndarray:
+        """Mean thrust of each completed period. [N]"""
+        nsp = self.case.numerics.steps_per_period
+        done = self.n // nsp
+        return -self.history["force"][: done * nsp, 0].reshape(done, nsp).mean(axis=1)
+
+    def _check_periodicity(self) -> None:
+        """Stop a run whose period-to-period change of mean thrust keeps growing.
+
+        A converging run settles (the change falls period by period after the start); a change
+        that grew over three consecutive periods to more than 10% means a numerical instability
+        (a wake tangling with the body, a core too small), not a physical transient.
+        """
+        means = self.period_thrusts()
+        if means.size < 4:
+            return
+        change = np.abs(np.diff(means)) / np.maximum(np.abs(means[1:]), 1e-300)
+        if change[-1] > 0.1 and change[-1] > change[-2] > change[-3]:
+            t = self.n * self.dt
+            raise SimulationDiverged(
+                f"step {self.n} (t = {t:.6g} s): the period-to-period change of the mean thrust grew for three "
+                f"periods to {100 * change[-1]:.1f}%; likely cause: a numerical instability of the wake "
+                "(raise core_radius or steps_per_period)"
+            )
 
     def _wake_velocity(self, points, state, sigma, mu, mu_k):
         """U e_x + body sources + every doublet sheet (rings with the vortex core) at points."""

@@ -67,3 +67,16 @@ def test_bad_files(tmp_path):
     bad.write_text("[wing\nspan = ")
     with pytest.raises(InputError, match="not valid TOML"):
         load_case(bad)
+
+
+def test_paper_cases_load():
+    """studies/cases: the four wake cases of the paper (PPC K/rho 4 and 6, APC A = 7 deg)."""
+    from pathlib import Path
+
+    folder = Path(__file__).resolve().parents[1] / "studies" / "cases"
+    cases = {p.stem: load_case(p) for p in sorted(folder.glob("*.toml"))}
+    assert set(cases) == {"ppc_s4_st03_k4", "ppc_s6_st03_k6", "apc_s4_st03_a7", "apc_s6_st03_a7"}
+    for case in cases.values():
+        assert case.strouhal == pytest.approx(0.3) and case.heave.amplitude == case.wing.chord
+    assert cases["ppc_s6_st03_k6"].pitch.stiffness_over_density == 6.0
+    assert cases["apc_s4_st03_a7"].pitch.a_max_deg == 7.0

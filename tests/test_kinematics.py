@@ -5,11 +5,29 @@ import math
 import numpy as np
 import pytest
 
-from tbem.kinematics import BodyState, HarmonicPitch, SinusoidalHeave, prescribed_state
+from tbem.heave import SinusoidalHeave
+from tbem.kinematics import BodyState
+from tbem.pitch_laws import HarmonicPitchLaw
+
+
+def prescribed_state(t, heave, pitch):
+    p = pitch.at(t)
+    return BodyState(t, *heave(t), p.theta, p.thetadot, p.thetaddot)
+
+
+class _Tuple:
+    """Adapter: a pitch law as a callable returning (theta, thetadot, thetaddot)."""
+
+    def __init__(self, law):
+        self.law = law
+
+    def __call__(self, t):
+        p = self.law.at(t)
+        return p.theta, p.thetadot, p.thetaddot
 
 
 def test_rates_match_finite_differences():
-    heave, pitch = SinusoidalHeave(1.0, 0.15), HarmonicPitch(math.radians(30), math.radians(90), 0.15)
+    heave, pitch = SinusoidalHeave(1.0, 0.15), _Tuple(HarmonicPitchLaw(math.radians(30), math.radians(90), 0.15))
     h = 1e-5
     for t in (0.0, 0.7, 2.3):
         for law in (heave, pitch):
@@ -21,7 +39,7 @@ def test_rates_match_finite_differences():
 
 
 def test_pose_and_point_velocity_are_consistent():
-    heave, pitch = SinusoidalHeave(0.8, 0.2), HarmonicPitch(0.4, 1.0, 0.2)
+    heave, pitch = SinusoidalHeave(0.8, 0.2), HarmonicPitchLaw(0.4, 1.0, 0.2)
     x_body = np.array([[0.75, 0.0, 1.0], [-0.25, 0.05, -2.0]])
     t, h = 1.3, 1e-6
     s = prescribed_state(t, heave, pitch)

@@ -110,3 +110,22 @@ def test_cli_run_bad_case(tmp_path, capsys):
     assert main(["run", str(case), "--out", str(tmp_path / "o")]) == 2
     assert "heave.strouhal" in capsys.readouterr().err
     assert main(["run", str(tmp_path / "missing.toml")]) == 2
+
+
+def test_growing_periodicity_error_stops_the_run():
+    sim = Simulation(small_case("prescribed", periods=6, steps_per_period=8))
+    for _ in range(3 * 8):
+        sim.step()
+    # Simulate a run-away: scale the recorded thrust of later periods as it is written.
+    original = sim.step
+
+    def growing():
+        r = original()
+        p = (sim.n - 1) // 8
+        sim.history["force"][sim.n - 1, 0] *= 1.0 + 0.5 * max(0, p - 2) ** 2
+        return r
+
+    sim.step = growing
+    with pytest.raises(SimulationDiverged, match="period-to-period change"):
+        while sim.proceed:
+            sim.step()
