@@ -1,0 +1,70 @@
+"""The solver driven by the other pitch laws and by a heave series (small, fast cases)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from tbem.config import Case, load_case
+from tbem.results import summary
+from tbem.unsteady import Simulation
+
+NUMERICS = {"chordwise": 6, "spanwise": 6, "steps_per_period": 24, "periods": 2, "wake": "prescribed"}
+
+
+def test_active_law_in_the_solver():
+    case = Case.from_dict({"pitch": {"law": "active", "a_max_deg": 7.0}, "numerics": NUMERICS})
+    sim = Simulation(case)
+    sim.run()
+    alpha = sim.history["alpha"]
+    assert np.max(np.abs(alpha)) <= math.radians(7.0) + 1e-12
+    beta = np.arctan(np.abs(sim.history["hdot"]) / case.flow.speed)
+    assert np.all(sim.history["theta"][beta <= math.radians(7.0)] == 0.0)
+    s = summary(sim)
+    assert s["eta_definition"].startswith("hydrodynamic") and s["eta"] == s["eta_hydro"]
+    assert s["pitch"]["law"] == "active"
+
+
+def passive_summary(steps_per_period, periods=3):
+    case = Case.from_dict({"pitch": {"law": "passive", "stiffness_over_density": 4.0},
+                           "numerics": {**NUMERICS, "steps_per_period": steps_per_period, "periods": periods}})
+    sim = Simulation(case)
+    sim.run()
+    return summary(sim)
+
+
+def test_passive_summary_reports_both_powers_and_the_structure():
+    s = passive_summary(40)
+    assert s["eta_definition"].startswith("heave power") and s["eta"] == s["eta_heave"]
+    p = s["pitch"]
+    for key in ("K_star", "I_star", "omega_n_over_omega", "damping_ratio_in_water", "shell_mass",
+                "spring_power_mean", "damper_power_mean", "pitch_power_mean", "added_inertia_bem"):
+        assert np.isfinite(p[key])
+    assert p["damping_ratio_in_water"] < 1.0  # critically damped in air, underdamped in water
+    assert abs(p["spring_power_mean"]) < 1e-3 * p["damper_power_mean"]  # periodic: <K theta thetadot> = 0
+
+
+def test_passive_energy_balance_closes_as_the_step_shrinks():
+    """<M_theta thetadot> = <C thetadot²> once periodic, up to the staggered coupling's one-step lag
+    of the moment: measured 105.4 vs 58.5 W at 40 steps a period and 85.6 vs 60.5 W at 80: the gap
+    halves with dt (first order)."""
+    gaps = []
+    for spp in (40, 80):
+        p = passive_summary(spp)["pitch"]
+        gaps.append(abs(p["pitch_power_mean"] - p["damper_power_mean"]) / p["damper_power_mean"])
+    assert gaps[1] < 0.65 * gaps[0]
+
+
+def test_heave_series_reproduces_the_sinusoid(tmp_path):
+    base = Case.from_dict({"numerics": NUMERICS})
+    f = base.frequency
+    t = np.linspace(0.0, 2.2 / f, 800)
+    (tmp_path / "heave.csv").write_text("t,h\n" + "\n".join(f"{a:.15g},{math.sin(2 * math.pi * f * a):.15g}" for a in t))
+    (tmp_path / "case.toml").write_text(
+        f'[heave]\nseries = "heave.csv"\nperiod = {1 / f!r}\namplitude = 1.0\n'
+        "[numerics]\n" + "".join(f"{k} = {v!r}\n".replace("'", '"') for k, v in NUMERICS.items()))
+    series_case = load_case(tmp_path / "case.toml")
+    a, b = Simulation(base), Simulation(series_case)
+    a.run()
+    b.run()
+    np.testing.assert_allclose(b.history["force"], a.history["force"], rtol=0, atol=1e-6 * np.abs(a.history["force"]).max())
