@@ -20,6 +20,18 @@ from tbem.validation import InputError
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
 
+def _add_backend_options(p) -> None:
+    p.add_argument("--backend", default="taichi", choices=["taichi", "numpy"], help="kernel backend")
+    p.add_argument("--threads", type=int, default=None, help="CPU threads for taichi (default: all)")
+
+
+def _init_backend(args) -> None:
+    if args.backend == "taichi":
+        from tbem.kernels import init
+
+        init(threads=args.threads)
+
+
 def _add_steady(sub) -> None:
     p = sub.add_parser(
         "steady",
@@ -37,8 +49,7 @@ def _add_steady(sub) -> None:
     p.add_argument("--pitch-axis", type=float, default=0.25, help="pitch axis aft of the LE [chord] (default 0.25)")
     p.add_argument("--speed", type=float, default=1.0, help="onset speed U [m/s] (default 1)")
     p.add_argument("--density", type=float, default=1000.0, help="fluid density [kg/m^3] (default 1000)")
-    p.add_argument("--backend", default="taichi", choices=["taichi", "numpy"], help="kernel backend")
-    p.add_argument("--threads", type=int, default=None, help="CPU threads for taichi (default: all)")
+    _add_backend_options(p)
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     p.add_argument("--out", type=Path, default=None, help="folder for body.vtp (mu, sigma, Cp) and summary.json")
     p.set_defaults(handler=_run_steady)
@@ -59,10 +70,7 @@ def _run_steady(args) -> int:
         span_over_chord * chord, chord, args.section, num_chordwise=args.chordwise,
         num_spanwise=args.spanwise, spanwise_spacing=args.spanwise_spacing, pitch_axis=args.pitch_axis,
     )
-    if args.backend == "taichi":
-        from tbem.kernels import init
-
-        init(threads=args.threads)
+    _init_backend(args)
     t0 = time.perf_counter()
     solver = SteadySolver(wing, speed=args.speed, density=args.density, backend=args.backend)
     result = solver.solve(np.radians(alpha_deg))
@@ -106,8 +114,7 @@ def _add_run(sub) -> None:
     p.add_argument("--out", type=Path, default=Path("runs/default"), help="output folder (default runs/default)")
     p.add_argument("--vtk-every", type=int, default=None,
                    help="VTK snapshot every N steps (default: 20 a period; 0 for none)")
-    p.add_argument("--backend", default="taichi", choices=["taichi", "numpy"], help="kernel backend")
-    p.add_argument("--threads", type=int, default=None, help="CPU threads for taichi (default: all)")
+    _add_backend_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(handler=_run_unsteady)
 
@@ -122,10 +129,7 @@ def _run_unsteady(args) -> int:
     case = default_case() if args.case is None else load_case(args.case)
     nsp = case.numerics.steps_per_period
     vtk_every = max(1, nsp // 20) if args.vtk_every is None else require_int("--vtk-every", args.vtk_every, minimum=0)
-    if args.backend == "taichi":
-        from tbem.kernels import init
-
-        init(threads=args.threads)
+    _init_backend(args)
     sim = Simulation(case, backend=args.backend)
     writer = RunWriter(args.out, vtk_every=vtk_every)
     sim.observers.append(writer)

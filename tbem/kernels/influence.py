@@ -209,6 +209,27 @@ def _far(far_field_factor: float | None) -> tuple[float, bool]:
     return float(far_field_factor) ** 2, True
 
 
+def _matrix(kernel, points, panels: PanelSet, far_field_factor) -> np.ndarray:
+    """Run a (receivers x panels) matrix kernel into a fresh array."""
+    backend.require_initialized()
+    pts = as_points(points)
+    out = np.empty((pts.shape[0], panels.num_panels))
+    if out.size:
+        kernel(pts, panels.table, *_far(far_field_factor), out)
+    return out
+
+
+def _summed(kernel, points, panels: PanelSet, strengths, name: str, vector: bool, *args) -> np.ndarray:
+    """Run a strength-weighted sum kernel into a fresh (M,) or (M, 3) array."""
+    backend.require_initialized()
+    pts = as_points(points)
+    weights = as_strengths(strengths, panels.num_panels, name)
+    out = np.zeros((pts.shape[0], 3) if vector else pts.shape[0])
+    if out.size and weights.size:
+        kernel(pts, panels.table, weights, *args, out)
+    return out
+
+
 def doublet_potential_matrix(points, panels: PanelSet, *, far_field_factor=None) -> np.ndarray:
     """Potential at each receiver of each unit doublet panel, ``Omega_j(p_i) / (4 pi)``.
 
@@ -226,12 +247,7 @@ def doublet_potential_matrix(points, panels: PanelSet, *, far_field_factor=None)
     ndarray of shape (M, N)
         Influence coefficients C_ij [-] (METHOD.md §3; the self-influence -1/2 is set by the solver).
     """
-    backend.require_initialized()
-    pts = as_points(points)
-    out = np.empty((pts.shape[0], panels.num_panels))
-    if out.size:
-        _k_doublet_potential_matrix(pts, panels.table, *_far(far_field_factor), out)
-    return out
+    return _matrix(_k_doublet_potential_matrix, points, panels, far_field_factor)
 
 
 def source_potential_matrix(points, panels: PanelSet, *, far_field_factor=None) -> np.ndarray:
@@ -251,34 +267,17 @@ def source_potential_matrix(points, panels: PanelSet, *, far_field_factor=None) 
     ndarray of shape (M, N)
         Influence coefficients B_ij. [m]
     """
-    backend.require_initialized()
-    pts = as_points(points)
-    out = np.empty((pts.shape[0], panels.num_panels))
-    if out.size:
-        _k_source_potential_matrix(pts, panels.table, *_far(far_field_factor), out)
-    return out
+    return _matrix(_k_source_potential_matrix, points, panels, far_field_factor)
 
 
 def doublet_potential(points, panels: PanelSet, mu, *, far_field_factor=None) -> np.ndarray:
     """Potential at each receiver of doublet panels of strengths ``mu`` [m²/s]; shape (M,). [m²/s]"""
-    backend.require_initialized()
-    pts = as_points(points)
-    mu = as_strengths(mu, panels.num_panels, "mu")
-    out = np.zeros(pts.shape[0])
-    if out.size and mu.size:
-        _k_doublet_potential(pts, panels.table, mu, *_far(far_field_factor), out)
-    return out
+    return _summed(_k_doublet_potential, points, panels, mu, "mu", False, *_far(far_field_factor))
 
 
 def source_potential(points, panels: PanelSet, sigma, *, far_field_factor=None) -> np.ndarray:
     """Potential at each receiver of source panels of strengths ``sigma`` [m/s]; shape (M,). [m²/s]"""
-    backend.require_initialized()
-    pts = as_points(points)
-    sigma = as_strengths(sigma, panels.num_panels, "sigma")
-    out = np.zeros(pts.shape[0])
-    if out.size and sigma.size:
-        _k_source_potential(pts, panels.table, sigma, *_far(far_field_factor), out)
-    return out
+    return _summed(_k_source_potential, points, panels, sigma, "sigma", False, *_far(far_field_factor))
 
 
 def doublet_velocity(points, panels: PanelSet, mu, *, core: VortexCore = NO_CORE, far_field_factor=None) -> np.ndarray:
@@ -302,25 +301,13 @@ def doublet_velocity(points, panels: PanelSet, mu, *, core: VortexCore = NO_CORE
     ndarray of shape (M, 3)
         Induced velocity. [m/s]
     """
-    backend.require_initialized()
-    pts = as_points(points)
-    mu = as_strengths(mu, panels.num_panels, "mu")
-    out = np.zeros((pts.shape[0], 3))
-    if out.size and mu.size:
-        _k_doublet_velocity(pts, panels.table, mu, *_far(far_field_factor), float(core.radius), core.code,
-                            float(core.exponent), out)
-    return out
+    return _summed(_k_doublet_velocity, points, panels, mu, "mu", True, *_far(far_field_factor),
+                   float(core.radius), core.code, float(core.exponent))
 
 
 def source_velocity(points, panels: PanelSet, sigma, *, far_field_factor=None) -> np.ndarray:
     """Velocity at each receiver of flat source panels of strengths ``sigma`` [m/s]; shape (M, 3). [m/s]"""
-    backend.require_initialized()
-    pts = as_points(points)
-    sigma = as_strengths(sigma, panels.num_panels, "sigma")
-    out = np.zeros((pts.shape[0], 3))
-    if out.size and sigma.size:
-        _k_source_velocity(pts, panels.table, sigma, *_far(far_field_factor), out)
-    return out
+    return _summed(_k_source_velocity, points, panels, sigma, "sigma", True, *_far(far_field_factor))
 
 
 def segment_velocity(points, starts, ends, gamma, *, core: VortexCore = NO_CORE) -> np.ndarray:
