@@ -170,8 +170,8 @@ def _run_unsteady(args) -> int:
     for warning in summary["warnings"]:
         print(f"  warning: {warning}")
     print(f"  wrote {paths['summary']}, {paths['history']}")
-    if "body_series" in paths:
-        print(f"  ParaView: {paths['body_series']} and {paths.get('wake_series', '')}")
+    if "series" in paths:
+        print(f"  ParaView: {paths['series']} (body and wake; also vtk/body.pvd, vtk/wake.pvd)")
     return EXIT_OK
 
 

@@ -102,6 +102,11 @@ def test_cli_run_writes_everything(tmp_path, capsys):
 
     wake = pv.read(out / "vtk" / "wake_000031.vtp")
     assert "mu" in wake.cell_data and wake.n_cells == 6 * 32  # 31 frozen rows + the strip
+    reader = pv.get_reader(out / "vtk" / "run.pvd")  # body and wake as one time series
+    assert len(reader.time_values) == 9
+    reader.set_active_time_value(reader.time_values[-1])
+    both = reader.read()
+    assert both.n_blocks == 2 and both[1].n_cells == wake.n_cells
 
 
 def test_cli_run_bad_case(tmp_path, capsys):

@@ -4,8 +4,9 @@ Layout of the output folder::
 
     summary.json    C_T, C_P, eta, ... the case and the tbem version (written last, on success)
     history.nc      time histories with units and long names (xarray / NetCDF4 via h5netcdf)
-    vtk/body.pvd    ParaView time series of the body (cell data mu, sigma, Cp)
-    vtk/wake.pvd    ParaView time series of the wake sheet incl. the Kutta strip (cell data mu)
+    vtk/run.pvd     ParaView time series of body (part 0) and wake (part 1) together
+    vtk/body.pvd    the body alone (cell data mu, sigma, Cp)
+    vtk/wake.pvd    the wake sheet incl. the Kutta strip alone (cell data mu)
     vtk/*.vtp       the snapshots those series list
 
 A run that stops early never leaves a summary: an old ``summary.json`` is removed when a new run
@@ -25,9 +26,12 @@ from tbem.io.atomic import atomic_path, write_json, write_text
 from tbem.io.vtk import write_surface
 
 
-def pvd_text(entries: list[tuple[float, str]]) -> str:
-    """A ParaView collection (.pvd) listing (time [s], relative file name) pairs."""
-    rows = "\n".join(f'    <DataSet timestep="{t:.12g}" group="" part="0" file={quoteattr(name)}/>' for t, name in entries)
+def pvd_text(entries: list[tuple[float, str]] | list[tuple[float, str, int]]) -> str:
+    """A ParaView collection (.pvd) of (time [s], relative file name[, part]) entries; entries
+    with the same time and different parts open as one multi-block data set per time."""
+    rows = "\n".join(
+        f'    <DataSet timestep="{e[0]:.12g}" group="" part="{e[2] if len(e) > 2 else 0}" file={quoteattr(e[1])}/>'
+        for e in entries)
     return ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">\n'
             f"  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n")
 
@@ -89,6 +93,14 @@ class RunWriter:
             paths["body_series"] = write_text(self.vtk_dir / "body.pvd", pvd_text(self.body_entries))
         if self.wake_entries:
             paths["wake_series"] = write_text(self.vtk_dir / "wake.pvd", pvd_text(self.wake_entries))
+        if self.body_entries:
+            wake_at = dict(self.wake_entries)
+            both = []
+            for t, name in self.body_entries:
+                both.append((t, name, 0))
+                if t in wake_at:
+                    both.append((t, wake_at[t], 1))
+            paths["series"] = write_text(self.vtk_dir / "run.pvd", pvd_text(both))
         ds = history_dataset(sim)
         with atomic_path(self.out_dir / "history.nc") as tmp:
             ds.to_netcdf(tmp, engine="h5netcdf")
