@@ -1,2 +1,26 @@
-"""tbem: unsteady free-wake BEM for flapping-wing propulsors."""
+"""tbem: unsteady free-wake boundary element method for flapping-wing marine propulsors.
+
+The front door::
+
+    import tbem
+    tbem.init()                                   # Taichi in float64, once per process
+    case = tbem.load_case("studies/cases/ppc_s4_st03_k4.toml")
+    sim = tbem.Simulation(case)
+    sim.run()
+    print(tbem.summary(sim)["C_T"])
+
+SI units throughout; angles in radians inside, degrees only in case files and the CLI.
+"""
+
 __version__ = "0.1.0"
+
+from tbem.config import Case, default_case, load_case  # noqa: E402
+from tbem.geometry.wing import rectangular_wing  # noqa: E402
+from tbem.kernels import init  # noqa: E402
+from tbem.results import history_dataset, summary  # noqa: E402
+from tbem.steady import SteadySolver  # noqa: E402
+from tbem.unsteady import Simulation, SimulationDiverged  # noqa: E402
+from tbem.validation import InputError  # noqa: E402
+
+__all__ = ["Case", "InputError", "Simulation", "SimulationDiverged", "SteadySolver", "__version__", "default_case",
+           "history_dataset", "init", "load_case", "rectangular_wing", "summary"]
