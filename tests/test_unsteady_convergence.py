@@ -3,9 +3,10 @@
 The default case (s/c = 4, h0 = c, St = 0.3, pitch 30 deg at +90 deg, free wake) at N_c = 24 per
 side, N_s = 16, 40 steps a period, 3 periods. Measured (C_T, eta):
 base (0.20826, 0.77137); dt/2 (0.21180, 0.76987): +1.7%, -0.2%; N_s x 2 (0.20614, 0.77172):
--1.0%, +0.05%; N_c x 2 (0.19723, 0.74656): -5.3%, -3.2% (the pressure thrust converges like
-1/N_c, RC8: see the closing note for N_c = 96); core radius 0.025 c and 0.1 c: changes below
-0.05%; 4 periods instead of 3: -0.02%.
+-1.0%, +0.05%; core radius 0.025 c and 0.1 c: changes below 0.05%; 4 periods instead of 3:
+-0.02%. Chordwise, the pressure-integrated thrust needs a fine mesh (RC8): N_c = 24 / 48 / 96 give
+C_T 0.20826 / 0.19723 / 0.19380 and eta 0.77137 / 0.74656 / 0.73950, so the 2% criterion holds
+from N_c = 48 (-1.7%, -0.95%) and not from 24 (-5.3%, -3.2%).
 """
 
 import dataclasses
@@ -39,6 +40,13 @@ def test_mean_thrust_and_efficiency_change_less_than_two_percent(base, changes):
     ct, eta = performance(**changes)
     assert ct == pytest.approx(base[0], rel=0.02)
     assert eta == pytest.approx(base[1], rel=0.02)
+
+
+def test_chordwise_refinement_from_48_panels_a_side():
+    coarse = performance(chordwise=48)
+    fine = performance(chordwise=96)
+    assert fine[0] == pytest.approx(coarse[0], rel=0.02)
+    assert fine[1] == pytest.approx(coarse[1], rel=0.02)
 
 
 def test_free_wake_stays_symmetric_at_a_fine_mesh():
