@@ -68,3 +68,23 @@ def test_heave_series_reproduces_the_sinusoid(tmp_path):
     a.run()
     b.run()
     np.testing.assert_allclose(b.history["force"], a.history["force"], rtol=0, atol=1e-6 * np.abs(a.history["force"]).max())
+
+
+@pytest.mark.parametrize("pitch", [{"law": "active", "a_max_deg": 7.0},
+                                   {"law": "passive", "stiffness_over_density": 4.0}])
+def test_active_and_passive_laws_run_on_a_heave_series(tmp_path, pitch):
+    """An irregular 'bow motion' (two incommensurate sinusoids) drives both dynamic laws unchanged."""
+    period = 1.0 / Case().frequency
+    t = np.linspace(0.0, 2.2 * period, 1200)
+    h = 0.7 * np.sin(2 * np.pi * t / period) + 0.3 * np.sin(2 * np.pi * 1.37 * t / period + 0.4)
+    (tmp_path / "bow.csv").write_text("t,h\n" + "\n".join(f"{a:.17g},{b:.17g}" for a, b in zip(t, h)))
+    case = Case.from_dict({"heave": {"series": str(tmp_path / "bow.csv"), "period": period, "amplitude": 1.0},
+                           "pitch": pitch, "numerics": {**NUMERICS, "steps_per_period": 40}})
+    sim = Simulation(case)
+    sim.run()
+    np.testing.assert_allclose(sim.history["h"], np.interp(sim.history["t"], t, h), atol=1e-4)
+    assert np.all(np.isfinite(sim.history["force"]))
+    if pitch["law"] == "active":
+        beta = np.arctan(np.abs(sim.history["hdot"]) / case.flow.speed)
+        assert np.all(sim.history["theta"][beta <= np.radians(7.0)] == 0.0)
+        assert np.max(np.abs(sim.history["alpha"])) <= np.radians(7.0) + 1e-12
