@@ -6,7 +6,7 @@ Small, fast cases (prescribed wake): the point is the coupling, not converged th
 import numpy as np
 import pytest
 
-from tbem.config import Case, NumericsConfig
+from tbem.config import Case
 from tbem.unsteady import Simulation, SimulationDiverged
 
 
