@@ -142,10 +142,17 @@ def _pitch_summary(sim, hist, nsp) -> dict:
 def _warnings(case) -> list[str]:
     """Known accuracy limits of this discretisation, stated next to the numbers they affect."""
     out = []
-    if case.numerics.chordwise < 20:
-        out.append(f"chordwise = {case.numerics.chordwise} panels per side: the pressure-integrated thrust "
-                   "is over-predicted on coarse chordwise meshes (METHOD RC8; tens of % below 16), so C_T and eta "
-                   "are not converged; use >= 20 (40 for C_T to a few %)")
+    nc = case.numerics.chordwise
+    if nc < 20:
+        out.append(f"chordwise = {nc} panels per side: the pressure-integrated thrust is over-predicted on coarse "
+                   "chordwise meshes (METHOD RC8; tens of % below 16), so C_T and eta are far from converged")
+    elif nc < 48:
+        out.append(f"chordwise = {nc} panels per side: C_T and eta still change by more than 2% under chordwise "
+                   "refinement (measured: -5.3% / -3.2% from 24 to 48 on the default case, -13% / -11% from 20 to 40 "
+                   "on the passive s/c = 4 paper case); use >= 48 for converged figures")
+    if case.pitch.law == "active" and case.numerics.steps_per_period < 80:
+        out.append("active pitch: thetadot jumps where the inflow angle crosses A, so C_T and eta converge slowly in "
+                   "the time step (measured +6.5% / +9.5% from 40 to 80 steps a period, s/c = 4, A = 7 deg)")
     return out
 
 
