@@ -214,7 +214,8 @@ class Simulation:
         if not np.all(np.isfinite(self.wake.active_nodes)):
             raise SimulationDiverged(f"step {n} (t = {t:.6g} s): wake nodes are not finite; likely cause: a node "
                                      "ran away (raise the core radius or reduce the time step)")
-        wake_panels = self.wake.panels()
+        wake_corners = self.wake.panel_corners() if self.wake.num_rows else None
+        wake_panels = PanelSet.from_corners(wake_corners) if wake_corners is not None else None
         if wake_panels is not None:
             rhs -= self.kernels.doublet_potential(c_a, wake_panels, self.wake.active_mu.ravel(),
                                                   far_field_factor=self._ff_pot)
@@ -251,11 +252,13 @@ class Simulation:
         ph["loads"] += t_roll - t_loads
         for observer in self.observers:
             observer(self)
+        t_observed = time.perf_counter()  # output time is the observers', not the solver's
 
         # Convect the wake with the t_n solution, then shed the strip edge.
         nodes = self.wake.active_nodes
         if self.free_wake:
-            velocity = self._wake_velocity(nodes.reshape(-1, 3), state, sigma, mu, mu_k).reshape(nodes.shape)
+            velocity = self._wake_velocity(nodes.reshape(-1, 3), state, sigma, mu, mu_k, wake_corners)
+            velocity = velocity.reshape(nodes.shape)
             self._check_velocity(velocity, n, t)
         else:
             velocity = np.broadcast_to(np.array([U, 0.0, 0.0]), nodes.shape)
@@ -270,8 +273,8 @@ class Simulation:
             raise SimulationDiverged(f"step {n} (t = {t:.6g} s): wake nodes are not finite after convection")
 
         now = time.perf_counter()
-        ph["rollup"] += now - t_roll
-        self.step_seconds[n] = now - t_start
+        ph["rollup"] += now - t_observed
+        self.step_seconds[n] = now - t_start - (t_observed - t_roll)
         self.n += 1
         if self.n % self.case.numerics.steps_per_period == 0:
             self._check_periodicity()
@@ -302,15 +305,16 @@ class Simulation:
                 "(raise core_radius or steps_per_period)"
             )
 
-    def _wake_velocity(self, points, state, sigma, mu, mu_k):
-        """U e_x + body sources + every doublet sheet (rings with the vortex core) at points."""
+    def _wake_velocity(self, points, state, sigma, mu, mu_k, wake_corners):
+        """U e_x + body sources + every doublet sheet (rings with the vortex core) at points;
+        ``wake_corners`` are the frozen rows' corners the solve already built (None if none)."""
         body_corners = self.body_corners(state)
         body_a = PanelSet.from_corners(body_corners)
         strip_a = state.to_frame_a(self.strip_corners_body)
         parts = [body_corners, strip_a]
         strengths = [mu, mu_k]
-        if self.wake.num_rows:
-            parts.append(self.wake.panel_corners())
+        if wake_corners is not None:
+            parts.append(wake_corners)
             strengths.append(self.wake.active_mu.ravel())
         sheets = PanelSet.from_corners(np.concatenate(parts))
         u = self.kernels.source_velocity(points, body_a, sigma, far_field_factor=self._ff_vel)
