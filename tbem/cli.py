@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tbem import __version__
+from tbem._version import __version__
 from tbem.validation import InputError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -131,7 +131,7 @@ def _run_unsteady(args) -> int:
     vtk_every = max(1, nsp // 20) if args.vtk_every is None else require_int("--vtk-every", args.vtk_every, minimum=0)
     _init_backend(args)
     sim = Simulation(case, backend=args.backend)
-    writer = RunWriter(args.out, vtk_every=vtk_every)
+    writer = RunWriter(args.out, vtk_every=vtk_every, num_steps=sim.num_steps, case=case.to_dict())
     sim.observers.append(writer)
     print(f"tbem {__version__} run: {case.wing.section}, s/c = {case.wing.span / case.wing.chord:g}, "
           f"h0/c = {case.heave.amplitude / case.wing.chord:g}, St = {case.strouhal:.4g}, k = {case.reduced_frequency:.4g}, "
@@ -163,7 +163,7 @@ def _run_unsteady(args) -> int:
     pitch = summary["pitch"]
     print(f"  pitch law {pitch['law']}: theta amplitude {pitch['theta_amplitude_deg']:.2f} deg"
           + (f", K* = {pitch['K_star']:.4g}, I* = {pitch['I_star']:.4g}, omega_n/omega = {pitch['omega_n_over_omega']:.3g}, "
-             f"in-water damping ratio {pitch['damping_ratio_in_water']:.3g}" if pitch["law"] == "passive" else ""))
+             f"in-water damping ratio {pitch['damping_ratio_in_water']:.3g}" if "K_star" in pitch else ""))
     print(f"  means over period {summary['periods_run']}; period-to-period change of thrust "
           + (f"{100 * per:.2f}%" if per is not None else "n/a (one period)")
           + f"; {summary['seconds_per_step_last_period']:.3f} s/step in the last period")

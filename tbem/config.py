@@ -45,7 +45,7 @@ from pathlib import Path
 
 from tbem.geometry.airfoils import Naca4
 from tbem.pitch_laws import PITCH_LAWS
-from tbem.validation import InputError, require_choice, require_int, require_positive, require_real
+from tbem.validation import InputError, require_choice, require_int, require_positive, require_real, require_text
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -67,6 +67,7 @@ class WingConfig:
     def __post_init__(self):
         require_positive("wing.span", self.span, unit="m")
         require_positive("wing.chord", self.chord, unit="m")
+        require_text("wing.section", self.section)
         Naca4.from_code(self.section)
         require_real("wing.pitch_axis", self.pitch_axis, minimum=0.0, maximum=1.0, unit="chord")
 
@@ -99,6 +100,7 @@ class HeaveConfig:
     def __post_init__(self):
         require_positive("heave.amplitude", self.amplitude, unit="m")
         if self.series is not None:
+            require_text("heave.series", self.series)
             if self.strouhal is not None or self.frequency is not None:
                 raise InputError("[heave] with 'series' takes 'period' (and 'amplitude'), not 'strouhal' or 'frequency'")
             if self.period is None:
@@ -152,6 +154,7 @@ class PitchConfig:
     coupling: str | None = None
 
     def __post_init__(self):
+        require_text("pitch.law", self.law)
         require_choice("pitch.law", self.law, PITCH_LAWS)
         law = PITCH_LAWS[self.law]
         given = {f.name for f in dataclasses.fields(self) if f.name != "law" and getattr(self, f.name) is not None}
@@ -159,17 +162,13 @@ class PitchConfig:
         if stray:
             raise InputError(f"key(s) {stray} do not apply to pitch law {self.law!r}: its keys are "
                              f"{sorted(law.config_keys)}")
-        law.validate(self)
-
-    @property
-    def amplitude(self) -> float:
-        """Harmonic theta0 [rad]."""
-        return math.radians(self.amplitude_deg)
-
-    @property
-    def phase(self) -> float:
-        """Harmonic psi [rad]."""
-        return math.radians(self.phase_deg)
+        for key in ("variant", "coupling"):
+            if getattr(self, key) is not None:
+                require_text(f"pitch.{key}", getattr(self, key))
+        # The law checks its keys and names its defaults; this config records them (its own
+        # __post_init__ is the only place that sets a field of a frozen config).
+        for key, value in law.resolve(self).items():
+            object.__setattr__(self, key, value)
 
 
 @dataclass(frozen=True)
@@ -191,10 +190,12 @@ class NumericsConfig:
         require_int("numerics.spanwise", self.spanwise, minimum=4)
         require_int("numerics.steps_per_period", self.steps_per_period, minimum=8)
         require_int("numerics.periods", self.periods, minimum=1, maximum=200)
+        require_text("numerics.wake", self.wake)
         require_choice("numerics.wake", self.wake, WAKE_MODELS)
         if self.core_radius is not None:
             require_real("numerics.core_radius", self.core_radius, minimum=0.0, unit="m")
         require_real("numerics.kutta_strip", self.kutta_strip, minimum=0.01, maximum=1.0)
+        require_text("numerics.spanwise_spacing", self.spanwise_spacing)
         require_choice("numerics.spanwise_spacing", self.spanwise_spacing, ("cosine", "uniform"))
 
 

@@ -1,4 +1,8 @@
-"""Surface velocity, pressure coefficient and integrated loads (METHOD.md §6).
+"""Surface velocity, pressure and integrated loads: the one loads path (docs/method.md §6).
+
+Every solver and every test takes its pressure and loads from :class:`PressureLoads`, so the
+force history behind each C_T and eta is the one the analytic checks (sphere, accelerating
+sphere, Theodorsen, Garrick, Wagner) test.
 
 Frame A (moving with the mean advance, onset +U e_x); SI units. On the body phi = mu, so the
 surface velocity relative to the body needs no influence coefficients:
@@ -11,15 +15,17 @@ and the unsteady Bernoulli equation with the time derivative taken in the body f
 
 Loads (fluid on body): F = -(rho U²/2) sum_j Cp_j a_j and
 M = -(rho U²/2) sum_j Cp_j (c_j - x_ref) x a_j; the nose-up pitch moment about a spanwise axis
-is M_theta = -M_z.
+is M_theta = -M_z (:func:`nose_up_moment`, the only place that sign is written).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from tbem.geometry.mesh import StructuredSurface
-from tbem.surface_gradient import surface_gradient
+from tbem.surface_gradient import gradient_operator
 
 
 def tangential(vectors: np.ndarray, normals: np.ndarray) -> np.ndarray:
@@ -27,24 +33,13 @@ def tangential(vectors: np.ndarray, normals: np.ndarray) -> np.ndarray:
     return vectors - np.einsum("nk,nk->n", vectors, normals)[:, None] * normals
 
 
-def surface_velocity(surface: StructuredSurface, mu: np.ndarray, relative_onset: np.ndarray) -> np.ndarray:
-    """Fluid velocity relative to the body at the panel centroids, Q = grad_s mu + (U e_x - V_B)_t.
+def nose_up_moment(moment) -> float:
+    """M_theta = -M_z: the nose-up pitch moment of a moment vector (frame A) about z. [N m]
 
-    Parameters
-    ----------
-    surface : StructuredSurface
-        Body panels in the frame of ``relative_onset``.
-    mu : ndarray of shape (N,)
-        Doublet strengths (= perturbation potential on the body). [m²/s]
-    relative_onset : ndarray of shape (N, 3)
-        U e_x - V_B at each centroid. [m/s]
-
-    Returns
-    -------
-    ndarray of shape (N, 3)
-        Q. [m/s]
+    theta > 0 lifts the leading edge (x points from LE to TE, y up), a rotation by -theta about z.
     """
-    return surface_gradient(surface, mu) + tangential(relative_onset, surface.panels.normal)
+    m = -np.asarray(moment, dtype=float)[..., 2]
+    return float(m) if m.ndim == 0 else m
 
 
 def pressure_coefficient(q: np.ndarray, relative_onset: np.ndarray, speed: float, dmu_dt=None) -> np.ndarray:
@@ -67,30 +62,80 @@ def pressure_coefficient(q: np.ndarray, relative_onset: np.ndarray, speed: float
     return cp
 
 
-def integrate_loads(surface: StructuredSurface, cp: np.ndarray, dynamic_pressure: float, reference_point):
-    """Force and moment of the pressure field on the body.
+@dataclass(frozen=True)
+class Loads:
+    """Pressure and loads on the body at one instant (frame A).
+
+    Attributes
+    ----------
+    q : ndarray of shape (N, 3)
+        Fluid velocity relative to the body at the centroids. [m/s]
+    cp : ndarray of shape (N,)
+        Pressure coefficient on rho U² / 2. [-]
+    panel_force : ndarray of shape (N, 3)
+        Pressure force on each panel, -(rho U²/2) Cp a. [N]
+    force : ndarray of shape (3,)
+        Total pressure force F. [N]
+    moment : ndarray of shape (3,)
+        Moment about the reference point (the pitch axis). [N m]
+    """
+
+    q: np.ndarray
+    cp: np.ndarray
+    panel_force: np.ndarray
+    force: np.ndarray
+    moment: np.ndarray
+
+    @property
+    def pitch_moment(self) -> float:
+        """Nose-up moment about the pitch axis, M_theta = -M_z. [N m]"""
+        return nose_up_moment(self.moment)
+
+
+class PressureLoads:
+    """Pressure and loads of a rigid body, posed anywhere: the surface gradient is built once.
 
     Parameters
     ----------
     surface : StructuredSurface
-        Body panels (outward vector areas).
-    cp : ndarray of shape (N,)
-        Pressure coefficient. [-]
-    dynamic_pressure : float
-        rho U² / 2. [Pa]
-    reference_point : array_like of shape (3,)
-        Moment reference (the pitch axis). [m]
+        The body in its own (body) frame; outward normals.
 
-    Returns
-    -------
-    force : ndarray of shape (3,)
-        F = -q sum Cp a. [N]
-    moment : ndarray of shape (3,)
-        M = -q sum Cp (c - x_ref) x a. [N m]
+    Notes
+    -----
+    Rigid motions commute with the surface gradient, so grad_s(mu) is taken in the body frame and
+    rotated into frame A: one sparse operator serves every pose of the run.
     """
-    panels = surface.panels
-    pa = -dynamic_pressure * cp[:, None] * panels.vector_area
-    force = pa.sum(axis=0)
-    arm = panels.centroid - np.asarray(reference_point, dtype=float)
-    moment = np.cross(arm, pa).sum(axis=0)
-    return force, moment
+
+    def __init__(self, surface: StructuredSurface) -> None:
+        self.surface = surface
+        self.gradient = gradient_operator(surface)
+
+    def __call__(self, mu: np.ndarray, relative_onset: np.ndarray, *, speed: float, density: float,
+                 rotation: np.ndarray | None = None, pivot=None, dmu_dt=None) -> Loads:
+        """Loads of the doublet solution ``mu`` on the body posed at x_A = pivot + R x_B.
+
+        Parameters
+        ----------
+        mu : ndarray of shape (N,)
+            Doublet strengths (= perturbation potential on the body). [m²/s]
+        relative_onset : ndarray of shape (N, 3)
+            U e_x - V_B at each centroid, frame A. [m/s]
+        speed, density : float
+            Reference speed U [m/s] and fluid density rho [kg/m³].
+        rotation : ndarray of shape (3, 3) or None
+            R of the pose (None: identity).
+        pivot : array_like of shape (3,) or None
+            Body-frame origin in frame A, the moment reference (None: the origin). [m]
+        dmu_dt : ndarray of shape (N,) or None
+            Body-frame dmu/dt; None for steady flow. [m²/s²]
+        """
+        R = np.eye(3) if rotation is None else np.asarray(rotation, dtype=float)
+        x_p = np.zeros(3) if pivot is None else np.asarray(pivot, dtype=float)
+        panels = self.surface.panels
+        normal = panels.normal @ R.T
+        grad = (self.gradient @ np.asarray(mu, dtype=float)).reshape(-1, 3) @ R.T
+        q = grad + tangential(relative_onset, normal)
+        cp = pressure_coefficient(q, relative_onset, speed, dmu_dt)
+        panel_force = -(0.5 * density * speed**2) * cp[:, None] * (panels.vector_area @ R.T)
+        arm = panels.centroid @ R.T  # c_A - x_p
+        return Loads(q, cp, panel_force, panel_force.sum(axis=0), np.cross(arm, panel_force).sum(axis=0))

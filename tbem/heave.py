@@ -118,3 +118,13 @@ class TabulatedHeave:
 
     def describe(self) -> dict:
         return {"heave": "series", "source": self.source, "samples": int(self.times.size)}
+
+
+def heave_from_case(case, duration: float, dt: float):
+    """The heave history a case describes: its measured series (checked to cover ``duration`` [s]
+    at the time step ``dt`` [s]) or the sinusoid h0 sin(2 pi f t)."""
+    if case.heave.series is not None:
+        heave = TabulatedHeave.from_csv(case.heave.series)
+        heave.check_covers(duration, dt)
+        return heave
+    return SinusoidalHeave(case.heave.amplitude, case.frequency)

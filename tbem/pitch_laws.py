@@ -1,16 +1,23 @@
-"""Pitch laws: how theta(t) is decided, step by step (paper §2.1-§2.3; METHOD.md §7-§8).
+"""Pitch laws: how theta(t) is decided, step by step (paper §2.1-§2.3; docs/method.md §7-§8).
 
-Every law is an object with one interface, so the solver never needs to know which one runs:
+Every law is one class with one interface, so neither the solver nor the outputs need to know
+which one runs. A law declares:
 
-* ``prepare(dt, added_inertia)``: called once by the solver with the time step and a callable
-  returning the BEM added inertia about the pitch axis (only laws that need it call it);
-* ``initial(t0) -> PitchState``: theta, thetadot, thetaddot at the start;
-* ``advance(t_next, moment) -> PitchState``: the state at t_{n+1} from the law's own state
-  and the hydrodynamic nose-up moment M_theta at t_n (prescribed laws ignore it);
-* ``describe() -> dict``: what the outputs record about the law.
+* its case-file keys (``config_keys``), their checks and defaults (``resolve(config) -> dict``:
+  the defaults to fill, so that outputs record the values used; it never mutates the config);
+* ``actuated``: whether a machine drives the pitch (True: the input power is the hydrodynamic
+  -(F_y hdot + M_theta thetadot)) or the pitch is free (False: only the heave is actuated, and
+  the input power is -F_y hdot);
+* the time stepping: ``prepare(dt, added_inertia)``, ``initial(t0)`` and
+  ``advance(t_next, M_theta(t_n))``; a law whose state at t_n depends on the moment at t_n
+  (``implicit = True``, the strongly coupled passive law) also gives ``trial(theta)`` and
+  ``response(moment)``, and the solver iterates the two to convergence within the step;
+* its outputs: ``describe()``, ``summary_fields(...)``, ``history_variables(...)`` and
+  ``warnings(case)``.
 
-Laws register themselves in :data:`PITCH_LAWS` by name and build themselves from a case with
-``PITCH_LAWS[case.pitch.law].from_case(case, heave)``. Angles in radians, moments in N m, SI throughout.
+Laws register themselves in :data:`PITCH_LAWS` by name. This module sits below
+:mod:`tbem.config` (it never imports it; a case reaches it only through ``from_case``).
+Angles in radians, moments in N m, SI throughout.
 """
 
 from __future__ import annotations
@@ -20,7 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tbem.accuracy import ACTIVE_LAW_TIME_STEP
 from tbem.newmark import Newmark, OscillatorState
+from tbem.timediff import backward_derivative
 from tbem.validation import InputError, require_choice, require_positive, require_real
 
 PITCH_LAWS: dict[str, type] = {}
@@ -46,24 +55,18 @@ class PitchDiverged(RuntimeError):
 
 
 class PitchLaw:
-    """Base class: prescribed laws override :meth:`at`; dynamic ones override :meth:`advance`.
-
-    A law also declares the case-file keys it takes (``config_keys``), checks them
-    (``validate(config)``) and builds itself from a case (``from_case(case, heave)``).
-    """
+    """Base class: prescribed laws override :meth:`at`; dynamic ones override :meth:`advance`."""
 
     name = "base"
     config_keys: tuple[str, ...] = ()
+    actuated = True
+    implicit = False
 
     @classmethod
-    def validate(cls, config) -> None:
-        """Check the law's keys of a PitchConfig (raise InputError naming the bad one) and fill in
-        the defaults, so that every output records the values actually used."""
-
-    @staticmethod
-    def _default(config, key, value) -> None:
-        if getattr(config, key) is None:
-            object.__setattr__(config, key, value)
+    def resolve(cls, config) -> dict:
+        """Check the law's keys of a PitchConfig (raise InputError naming the bad one) and return
+        the defaults of the keys that were not given, {key: value}."""
+        return {}
 
     @classmethod
     def validate_case(cls, case) -> None:
@@ -85,12 +88,33 @@ class PitchLaw:
         return self.at(t0)
 
     def advance(self, t_next: float, moment: float) -> PitchState:
-        """State at t_next; ``moment`` is M_theta(t_n), unused by prescribed laws."""
+        """State at t_next (a predictor for implicit laws); ``moment`` is M_theta(t_n)."""
         return self.at(t_next)
+
+    # ---- outputs -------------------------------------------------------------------------------
+    @property
+    def power_definition(self) -> str:
+        """What the summary's eta is on."""
+        if self.actuated:
+            return "hydrodynamic power -(F_y hdot + M_theta thetadot)"
+        return f"heave power -F_y hdot (pitch law {self.name!r} is not actuated)"
 
     def describe(self) -> dict:
         """Parameters recorded in the outputs."""
         return {"law": self.name}
+
+    def summary_fields(self, history: dict, last: slice, *, case, added_inertia: float) -> dict:
+        """Law-specific figures over the averaged period ``last`` of the history."""
+        return {}
+
+    def history_variables(self, history: dict) -> dict:
+        """Extra time series for history.nc: {name: (values, units, long name)}."""
+        return {}
+
+    @classmethod
+    def warnings(cls, case) -> list[str]:
+        """Known accuracy limits of this law at the case's numerics."""
+        return []
 
 
 @register
@@ -101,15 +125,17 @@ class HarmonicPitchLaw(PitchLaw):
     config_keys = ("amplitude_deg", "phase_deg")
 
     @classmethod
-    def validate(cls, config) -> None:
-        cls._default(config, "amplitude_deg", 30.0)
-        cls._default(config, "phase_deg", 90.0)
-        require_real("pitch.amplitude_deg", config.amplitude_deg, minimum=0.0, maximum=80.0, unit="deg")
-        require_real("pitch.phase_deg", config.phase_deg, minimum=-360.0, maximum=360.0, unit="deg")
+    def resolve(cls, config) -> dict:
+        amplitude = 30.0 if config.amplitude_deg is None else config.amplitude_deg
+        phase = 90.0 if config.phase_deg is None else config.phase_deg
+        require_real("pitch.amplitude_deg", amplitude, minimum=0.0, maximum=80.0, unit="deg")
+        require_real("pitch.phase_deg", phase, minimum=-360.0, maximum=360.0, unit="deg")
+        return {"amplitude_deg": amplitude, "phase_deg": phase}
 
     @classmethod
     def from_case(cls, case, heave) -> "HarmonicPitchLaw":
-        return cls(case.pitch.amplitude, case.pitch.phase, case.frequency)
+        p = case.pitch
+        return cls(math.radians(p.amplitude_deg), math.radians(p.phase_deg), case.frequency)
 
     def __init__(self, amplitude: float, phase: float, frequency: float) -> None:
         self.amplitude, self.phase, self.omega = amplitude, phase, 2.0 * math.pi * frequency
@@ -126,7 +152,7 @@ class HarmonicPitchLaw(PitchLaw):
 
 @register
 class ActivePitchLaw(PitchLaw):
-    """Active pitch control, paper eqs. 6-8 (METHOD.md §8).
+    """Active pitch control, paper eqs. 6-8 (docs/method.md §8).
 
     ``variant="seed"`` (default, the paper literally): theta = atan(w hdot / U) with the smallest
     w in [0, 1] such that A >= (1 - w) atan(|hdot| / U); so theta = 0 while the inflow angle
@@ -144,13 +170,14 @@ class ActivePitchLaw(PitchLaw):
     config_keys = ("a_max_deg", "variant")
 
     @classmethod
-    def validate(cls, config) -> None:
+    def resolve(cls, config) -> dict:
         if config.a_max_deg is None:
             raise InputError("pitch law 'active' needs 'a_max_deg', the target angle of attack A in (0, 90) deg")
         require_real("pitch.a_max_deg", config.a_max_deg, minimum=0.0, maximum=90.0, include_minimum=False,
                      include_maximum=False, unit="deg")
-        cls._default(config, "variant", "seed")
-        require_choice("pitch.variant", config.variant, cls.VARIANTS)
+        variant = "seed" if config.variant is None else config.variant
+        require_choice("pitch.variant", variant, cls.VARIANTS)
+        return {"variant": variant}
 
     @classmethod
     def from_case(cls, case, heave) -> "ActivePitchLaw":
@@ -183,24 +210,33 @@ class ActivePitchLaw(PitchLaw):
         r = 1.0 + g * g
         return PitchState(math.atan(g), gd / r, gdd / r - 2.0 * g * gd * gd / (r * r))
 
-    def gain(self, t: float) -> float:
-        """w(t) of eq. 8 (seed variant). [-]"""
-        beta = math.atan(abs(self.heave.derivatives(t)[1] / self.speed))
-        return 0.0 if beta <= self.a_max else 1.0 - self.a_max / beta
-
     def describe(self) -> dict:
         return {"law": self.name, "a_max_rad": self.a_max, "variant": self.variant}
+
+    @classmethod
+    def warnings(cls, case) -> list[str]:
+        from tbem.accuracy import ACTIVE_LAW_STEPS
+
+        if case.numerics.steps_per_period >= ACTIVE_LAW_STEPS:
+            return []
+        return [f"active pitch at {case.numerics.steps_per_period} steps a period: thetadot jumps where the inflow "
+                f"angle crosses A, so C_T and eta converge slowly in the time step (measured "
+                f"{ACTIVE_LAW_TIME_STEP.quote()}); use >= {ACTIVE_LAW_STEPS} steps a period"]
 
 
 @register
 class PassivePitchLaw(PitchLaw):
     """Spring-damper pitch about the pitch axis, I theta'' + C theta' + K theta = M_theta (paper eq. 4).
 
-    Newmark-beta (1/4, 1/2). Coupling (METHOD.md §7, review corrections RC2-RC3):
+    Newmark-beta (1/4, 1/2); theta(0) = thetadot(0) = 0. Couplings with the BEM (docs/method.md §7):
 
-    * ``"added-inertia"`` (default, stable for light wings): I' = I + I_a^, and the load
-      R_{n+1} = M_n + I_a^ theta''*_n with theta''*_n the BDF2 derivative of thetadot, the same
-      differencing as the BEM's dmu/dt; I_a^ is the BEM's own added inertia (with the Kutta strip);
+    * ``"strong"`` (default): within each step the solver iterates theta_{n+1} (secant on the
+      residual of the Newmark update under the moment M_{n+1}(theta_{n+1})) until
+      |d theta| < ``STRONG_TOLERANCE``; the moment and the motion are then consistent in time,
+      so the response converges at the order of the BEM's own time differences;
+    * ``"added-inertia"``: staggered, I' = I + I_a^ and R_{n+1} = M_n + I_a^ theta''*_n with
+      theta''*_n differenced like the BEM's dmu/dt (:func:`tbem.timediff.backward_derivative`);
+      stable for light wings, but the one-step lag of the moment makes it first order in dt;
     * ``"explicit"`` (the paper's staggered scheme): I' = I, R_{n+1} = M_n. Its parasitic mode is
       unstable once the added inertia exceeds (sqrt(5) - 1) I = 1.236 I: for any realistic
       aluminium shell in water.
@@ -209,12 +245,15 @@ class PassivePitchLaw(PitchLaw):
     """
 
     name = "passive"
-    COUPLINGS = ("added-inertia", "explicit")
+    actuated = False
+    COUPLINGS = ("strong", "added-inertia", "explicit")
+    #: Convergence of the strong coupling's iteration on theta_{n+1}. [rad]
+    STRONG_TOLERANCE = 1e-10
     config_keys = ("stiffness", "stiffness_over_density", "damping_ratio", "inertia", "shell_thickness",
                    "shell_density", "coupling")
 
     @classmethod
-    def validate(cls, config) -> None:
+    def resolve(cls, config) -> dict:
         if (config.stiffness is None) == (config.stiffness_over_density is None):
             raise InputError("pitch law 'passive' needs exactly one of 'stiffness' K [N m/rad] and "
                              "'stiffness_over_density' K/rho [m^5/(s^2 rad)]")
@@ -222,8 +261,8 @@ class PassivePitchLaw(PitchLaw):
             require_positive("pitch.stiffness", config.stiffness, unit="N m/rad")
         else:
             require_positive("pitch.stiffness_over_density", config.stiffness_over_density, unit="m^5/(s^2 rad)")
-        cls._default(config, "damping_ratio", 1.0)
-        require_real("pitch.damping_ratio", config.damping_ratio, minimum=0.0, unit="-")
+        damping_ratio = 1.0 if config.damping_ratio is None else config.damping_ratio
+        require_real("pitch.damping_ratio", damping_ratio, minimum=0.0, unit="-")
         if config.inertia is not None and (config.shell_thickness is not None or config.shell_density is not None):
             raise InputError("pitch law 'passive' takes 'inertia' or a shell ('shell_thickness', 'shell_density'), not both")
         if config.inertia is not None:
@@ -232,8 +271,9 @@ class PassivePitchLaw(PitchLaw):
             require_positive("pitch.shell_thickness", config.shell_thickness, unit="m")
         if config.shell_density is not None:
             require_positive("pitch.shell_density", config.shell_density, unit="kg/m^3")
-        cls._default(config, "coupling", "added-inertia")
-        require_choice("pitch.coupling", config.coupling, cls.COUPLINGS)
+        coupling = "strong" if config.coupling is None else config.coupling
+        require_choice("pitch.coupling", coupling, cls.COUPLINGS)
+        return {"damping_ratio": damping_ratio, "coupling": coupling}
 
     @classmethod
     def validate_case(cls, case) -> None:
@@ -256,15 +296,23 @@ class PassivePitchLaw(PitchLaw):
     def from_case(cls, case, heave) -> "PassivePitchLaw":
         p = case.pitch
         stiffness = p.stiffness if p.stiffness is not None else p.stiffness_over_density * case.flow.density
-        inertia, _ = cls.structure(case)
+        inertia, shell = cls.structure(case)
         damping = 2.0 * p.damping_ratio * math.sqrt(inertia * stiffness)  # paper eq. 5, structural inertia
-        return cls(stiffness, damping, inertia, p.coupling)
+        law = cls(stiffness, damping, inertia, p.coupling)
+        law.shell = shell
+        law.reference = {"density": case.flow.density, "speed": case.flow.speed, "chord": case.wing.chord,
+                         "span": case.wing.span, "frequency": case.frequency}
+        return law
 
-    def __init__(self, stiffness: float, damping: float, inertia: float, coupling: str = "added-inertia") -> None:
+    def __init__(self, stiffness: float, damping: float, inertia: float, coupling: str = "strong") -> None:
         if coupling not in self.COUPLINGS:
             raise ValueError(f"coupling = {coupling!r} is unknown: choose one of {list(self.COUPLINGS)}")
         self.stiffness, self.damping, self.inertia, self.coupling = stiffness, damping, inertia, coupling
+        self.implicit = coupling == "strong"
         self.added_inertia_estimate = 0.0
+        self.shell = None
+        self.reference = None
+        self.iterations: list[int] = []  # strong coupling: iterations per step
         self._thetadots: list[float] = []
 
     def prepare(self, dt: float, added_inertia) -> None:
@@ -279,28 +327,80 @@ class PassivePitchLaw(PitchLaw):
         self._thetadots = [0.0]
         return PitchState(0.0, 0.0, 0.0)
 
-    def _acceleration_estimate(self) -> float:
-        v = self._thetadots
-        if len(v) < 2:
-            return 0.0
-        if len(v) == 2:
-            return (v[-1] - v[-2]) / self.dt
-        return (3.0 * v[-1] - 4.0 * v[-2] + v[-3]) / (2.0 * self.dt)
+    def _check(self, theta: float, t: float) -> None:
+        if not np.isfinite(theta) or abs(theta) > math.pi / 2:
+            hint = (" The explicit coupling is unstable when the added inertia exceeds 1.24 x the structural "
+                    "inertia: use coupling = \"strong\" (the default)." if self.coupling == "explicit" else "")
+            raise PitchDiverged(f"the passive pitch response diverged at t = {t:.6g} s (theta = {theta:.3g} rad)." + hint)
 
     def advance(self, t_next: float, moment: float) -> PitchState:
-        load = moment + self.added_inertia_estimate * self._acceleration_estimate()
+        if self.implicit:
+            return self._commit_and_predict(t_next, moment)
+        load = moment + self.added_inertia_estimate * backward_derivative(self._thetadots[-1], self._thetadots[:-1],
+                                                                          self.dt)
         if not self._started:  # a_0 from the equation of motion with the first moment
             self.state = self.newmark.initial(self.state.x, self.state.v, load)
             self._started = True
         self.state = self.newmark.step(self.state, load)
-        theta = self.state.x
-        if not np.isfinite(theta) or abs(theta) > math.pi / 2:
-            hint = (" The explicit coupling is unstable when the added inertia exceeds 1.24 x the structural "
-                    "inertia: use coupling = \"added-inertia\" (the default)." if self.coupling == "explicit" else "")
-            raise PitchDiverged(f"the passive pitch response diverged at t = {t_next:.6g} s (theta = {theta:.3g} rad)." + hint)
+        self._check(self.state.x, t_next)
         self._thetadots = (self._thetadots + [self.state.v])[-3:]
         return PitchState(self.state.x, self.state.v, self.state.a)
 
+    # ---- strong coupling: the solver iterates trial() and response() within a step ---------------
+    def _commit_and_predict(self, t_next: float, moment: float) -> PitchState:
+        """Accept step n under its converged moment M_n, then predict step n+1 (Taylor)."""
+        if not self._started:  # step 0: theta = thetadot = 0 given; a_0 from the first moment
+            self.state = self.newmark.initial(0.0, 0.0, moment)
+            self._started = True
+        else:
+            self.state = self.newmark.step(self.state, moment)
+        s, dt = self.state, self.dt
+        self._check(s.x, t_next - dt)
+        return self.trial(s.x + dt * s.v + 0.5 * dt * dt * s.a)
+
+    def trial(self, theta: float) -> PitchState:
+        """The state at t_{n+1} with theta_{n+1} = theta, by the Newmark relations from step n."""
+        nm, s = self.newmark, self.state
+        b, g, dt = nm.beta, nm.gamma, nm.dt
+        a = (theta - s.x - dt * s.v) / (b * dt * dt) - (0.5 / b - 1.0) * s.a
+        v = s.v + dt * ((1.0 - g) * s.a + g * a)
+        return PitchState(theta, v, a)
+
+    def response(self, moment: float) -> float:
+        """theta_{n+1} that the Newmark update gives under the load M_{n+1} = ``moment``. [rad]"""
+        return self.newmark.step(self.state, moment).x
+
+    # ---- outputs -------------------------------------------------------------------------------
     def describe(self) -> dict:
-        return {"law": self.name, "stiffness": self.stiffness, "damping": self.damping, "inertia": self.inertia,
-                "coupling": self.coupling, "added_inertia_estimate": self.added_inertia_estimate}
+        out = {"law": self.name, "stiffness": self.stiffness, "damping": self.damping, "inertia": self.inertia,
+               "coupling": self.coupling}
+        if self.coupling == "added-inertia":
+            out["added_inertia_estimate"] = self.added_inertia_estimate
+        return out
+
+    def summary_fields(self, history: dict, last: slice, *, case, added_inertia: float) -> dict:
+        theta, thd = history["theta"][last], history["thetadot"][last]
+        ref = self.reference
+        rho, U, c, s = ref["density"], ref["speed"], ref["chord"], ref["span"]
+        out = {
+            "spring_power_mean": float(np.mean(self.stiffness * theta * thd)),
+            "damper_power_mean": float(np.mean(self.damping * thd**2)),
+            "pitch_power_mean": float(np.mean(history["pitch_moment"][last] * thd)),
+            "added_inertia_bem": added_inertia,
+            "K_star": self.stiffness / (rho * U**2 * c**2 * s),
+            "I_star": self.inertia / (rho * c**4 * s),
+            "omega_n_over_omega": float(np.sqrt(self.stiffness / (self.inertia + added_inertia))
+                                        / (2 * np.pi * ref["frequency"])),
+            "damping_ratio_in_water": float(self.damping / (2 * np.sqrt((self.inertia + added_inertia) * self.stiffness))),
+        }
+        if self.iterations:
+            out["coupling_iterations_mean"] = float(np.mean(self.iterations))
+            out["coupling_iterations_max"] = int(np.max(self.iterations))
+        if self.shell is not None:
+            out.update({"shell_mass": self.shell.mass, "shell_centre_of_mass": self.shell.centre_of_mass})
+        return out
+
+    def history_variables(self, history: dict) -> dict:
+        theta, thd = history["theta"], history["thetadot"]
+        return {"P_spring": (self.stiffness * theta * thd, "W", "spring power K theta thetadot"),
+                "P_damper": (self.damping * thd**2, "W", "damper power C thetadot^2 (dissipated)")}

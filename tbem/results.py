@@ -1,13 +1,17 @@
-"""Performance figures and time histories of a flapping run (paper eq. 3; METHOD.md §6).
+"""Performance figures and time histories of a flapping run (paper eq. 3; docs/method.md §9).
 
 Definitions (SI; forces on the wing by the fluid, frame A):
 
-* thrust T = -F_x; input power P_in = -(F_y hdot + M_theta thetadot), M_theta = -M_z;
-* means <.> over whole periods: the last period, once periodic; the periodicity error is the
-  relative change of <T> between the last two periods;
+* thrust T = -F_x; hydrodynamic input power P_in = -(F_y hdot + M_theta thetadot), M_theta the
+  nose-up moment about the pitch axis; heave power -F_y hdot;
+* the summary's eta is on the power the pitch law declares (:attr:`PitchLaw.power_definition`:
+  the hydrodynamic power when the pitch is driven, the heave power when it is free);
+* means <.> over whole periods: the last period; the periodicity error is the relative change
+  of <T> between the last two periods;
 * C_T = <T> / (rho U² S / 2) and C_P = <P_in> / (rho U³ S / 2) on the swept area S = s 2 h0
   (paper eq. 3), eta = <T> U / <P_in> = C_T / C_P; chord-based C_T,c = <T> / (rho U² s c / 2);
-* hydrodynamic centre d(t) = M_z / F_y, chordwise, relative to the pitch axis (paper Fig. 2).
+* hydrodynamic centre d(t) = M_z / F_y, chordwise, relative to the pitch axis (paper Fig. 2),
+  masked where |F_y| is below 1% of its largest value (there the ratio is meaningless).
 """
 
 from __future__ import annotations
@@ -16,23 +20,33 @@ import json
 
 import numpy as np
 
-from tbem import __version__
+from tbem._version import __version__
+from tbem.accuracy import CHORDWISE_DEFAULT_CASE, CHORDWISE_PASSIVE_CASE, COARSE_CHORDWISE, CONVERGED_CHORDWISE
+
+#: Where |F_y| is below this fraction of max |F_y|, d(t) = M_z / F_y is masked (NaN).
+CENTRE_MASK_FRACTION = 0.01
+#: Period-to-period change of <T> above which a summary warns that the run is not periodic.
+PERIODICITY_TOLERANCE = 0.01
 
 
 def thrust_and_power(history: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per-step thrust T [N], hydrodynamic input power -(F_y hdot + M_theta thetadot) [W] and the
     heave-actuator power -F_y hdot [W] from a Simulation history."""
-    force, moment = history["force"], history["moment"]
+    force = history["force"]
     thrust = -force[:, 0]
     heave_power = -force[:, 1] * history["hdot"]
-    power = heave_power - (-moment[:, 2]) * history["thetadot"]
+    power = heave_power - history["pitch_moment"] * history["thetadot"]
     return thrust, power, heave_power
 
 
-def uses_heave_power(case) -> bool:
-    """Whether the summary's eta is on the heave power alone: passive pitch is not actuated, so the
-    machine supplies -F_y hdot only (METHOD O5, the system view); otherwise both motions are driven."""
-    return case.pitch.law == "passive"
+def hydrodynamic_centre(force: np.ndarray, moment: np.ndarray) -> np.ndarray:
+    """d(t) = M_z / F_y [m], NaN where |F_y| < CENTRE_MASK_FRACTION max |F_y| (paper Fig. 2)."""
+    fy = force[:, 1]
+    scale = np.max(np.abs(fy)) if fy.size else 0.0
+    ok = np.abs(fy) > CENTRE_MASK_FRACTION * scale
+    d = np.full(fy.shape, np.nan)
+    d[ok] = moment[ok, 2] / fy[ok]
+    return d
 
 
 def period_mean(values: np.ndarray, steps_per_period: int, period: int) -> float:
@@ -42,16 +56,20 @@ def period_mean(values: np.ndarray, steps_per_period: int, period: int) -> float
     return float(np.mean(values[p * steps_per_period:(p + 1) * steps_per_period], axis=0))
 
 
+def _ratio(a: float, b: float) -> float:
+    return a / b if b != 0 else float("nan")
+
+
 def summary(sim) -> dict:
     """Performance summary of a finished :class:`tbem.unsteady.Simulation` (JSON-ready)."""
-    case = sim.case
+    case, law = sim.case, sim.pitch_law
     nsp = case.numerics.steps_per_period
     periods = sim.n // nsp
     if periods < 1:
         raise ValueError("a summary needs at least one whole period")
     hist = {k: v[: periods * nsp] for k, v in sim.history.items()}
     thrust, power_hydro, power_heave = thrust_and_power(hist)
-    power = power_heave if uses_heave_power(case) else power_hydro
+    power = power_hydro if law.actuated else power_heave
     U, rho = case.flow.speed, case.flow.density
     s, c, h0 = case.wing.span, case.wing.chord, case.heave.amplitude
     swept = s * 2.0 * h0
@@ -66,24 +84,31 @@ def summary(sim) -> dict:
     qs = 0.5 * rho * U**2
     ph_mean = period_mean(power_hydro, nsp, -1)
     pv_mean = period_mean(power_heave, nsp, -1)
-    extra = _pitch_summary(sim, hist, nsp)
-    return {
+    theta = hist["theta"][last]
+    pitch = {**law.describe(), "theta_amplitude_deg": float(np.degrees(0.5 * (theta.max() - theta.min()))),
+             **law.summary_fields(hist, last, case=case, added_inertia=sim.added_inertia())}
+    if law.implicit:
+        iterations = hist["coupling_iterations"][nsp:] if periods > 1 else hist["coupling_iterations"][1:]
+        pitch["coupling_iterations_mean"] = float(np.mean(iterations)) if iterations.size else 1.0
+        pitch["coupling_iterations_max"] = int(np.max(iterations)) if iterations.size else 1
+    out = {
         "tbem_version": __version__,
         "case": case.to_dict(),
+        "heave": sim.heave.describe(),
         "C_T": t_mean / (qs * swept),
         "C_P": p_mean / (qs * U * swept),
-        "eta": t_mean * U / p_mean if p_mean != 0 else float("nan"),
+        "eta": _ratio(t_mean * U, p_mean),
         "C_T_chord": t_mean / (qs * s * c),
         "C_P_chord": p_mean / (qs * U * s * c),
         "thrust_mean": t_mean,
         "power_mean": p_mean,
-        "eta_definition": "heave power -F_y hdot (passive pitch is not actuated)" if uses_heave_power(case)
-        else "hydrodynamic power -(F_y hdot + M_theta thetadot)",
+        "eta_definition": law.power_definition,
         "C_P_hydro": ph_mean / (qs * U * swept),
-        "eta_hydro": t_mean * U / ph_mean if ph_mean != 0 else float("nan"),
+        "eta_hydro": _ratio(t_mean * U, ph_mean),
         "C_P_heave": pv_mean / (qs * U * swept),
-        "eta_heave": t_mean * U / pv_mean if pv_mean != 0 else float("nan"),
-        "pitch": extra,
+        "eta_heave": _ratio(t_mean * U, pv_mean),
+        "pitch": pitch,
+        "max_abs_alpha_deg": float(np.degrees(np.max(np.abs(hist["alpha"][last])))),
         "lift_mean": float(f_mean[1]),
         "side_force_mean": float(f_mean[2]),
         "C_L_mean": float(f_mean[1]) / (qs * s * c),
@@ -98,61 +123,52 @@ def summary(sim) -> dict:
         "frequency": case.frequency,
         "swept_area": swept,
         "panels": sim.panels_body.num_panels,
-        "wake_panels": sim.wake.num_rows * sim.wing.num_spanwise,
+        "wake_panels": sim.wake.num_rows * sim.num_strips,
         "steps": sim.n,
         "seconds_setup": sim.setup_seconds,
         "seconds_steps": float(np.sum(sim.step_seconds[: sim.n])),
         "seconds_per_step_last_period": float(np.mean(sim.step_seconds[last])),
-        "warnings": _warnings(case),
         "notes": {
             "eta": "T U / P_in, means over the last period; P_in per eta_definition",
             "C_T": "on the swept area S = s * 2 h0 (paper eq. 3)",
         },
     }
-
-
-def _pitch_summary(sim, hist, nsp) -> dict:
-    """What the pitch law did: its parameters, and for the passive law the structure and powers."""
-    law = sim.pitch_law
-    out = dict(law.describe())
-    last = slice(hist["t"].size - nsp, hist["t"].size)
-    theta = hist["theta"][last]
-    out["theta_amplitude_deg"] = float(np.degrees(0.5 * (theta.max() - theta.min())))
-    if law.name == "passive":
-        case, w = sim.case, sim.case.wing
-        rho, U = case.flow.density, case.flow.speed
-        thd = hist["thetadot"][last]
-        inertia_a = sim.added_inertia()
-        out.update({
-            "spring_power_mean": float(np.mean(law.stiffness * theta * thd)),
-            "damper_power_mean": float(np.mean(law.damping * thd**2)),
-            "pitch_power_mean": float(np.mean(-hist["moment"][last, 2] * thd)),
-            "added_inertia_bem": inertia_a,
-            "K_star": law.stiffness / (rho * U**2 * w.chord**2 * w.span),
-            "I_star": law.inertia / (rho * w.chord**4 * w.span),
-            "omega_n_over_omega": float(np.sqrt(law.stiffness / (law.inertia + inertia_a)) / (2 * np.pi * case.frequency)),
-            "damping_ratio_in_water": float(law.damping / (2 * np.sqrt((law.inertia + inertia_a) * law.stiffness))),
-        })
-        _, shell = type(law).structure(case)
-        if shell is not None:
-            out.update({"shell_mass": shell.mass, "shell_centre_of_mass": shell.centre_of_mass})
+    out["warnings"] = accuracy_warnings(case, law) + physical_warnings(out)
     return out
 
 
-def _warnings(case) -> list[str]:
-    """Known accuracy limits of this discretisation, stated next to the numbers they affect."""
+def accuracy_warnings(case, law) -> list[str]:
+    """Known accuracy limits of this discretisation, stated next to the numbers they affect; the
+    measured figures come from :mod:`tbem.accuracy`."""
     out = []
     nc = case.numerics.chordwise
-    if nc < 20:
+    if nc <= COARSE_CHORDWISE:
         out.append(f"chordwise = {nc} panels per side: the pressure-integrated thrust is over-predicted on coarse "
-                   "chordwise meshes (METHOD RC8; tens of % below 16), so C_T and eta are far from converged")
-    elif nc < 48:
+                   f"chordwise meshes (measured {CHORDWISE_PASSIVE_CASE.quote()}), so C_T and eta are screening "
+                   f"values; use >= {CONVERGED_CHORDWISE} for converged figures")
+    elif nc < CONVERGED_CHORDWISE:
         out.append(f"chordwise = {nc} panels per side: C_T and eta still change by more than 2% under chordwise "
-                   "refinement (measured: -5.3% / -3.2% from 24 to 48 on the default case, -13% / -11% from 20 to 40 "
-                   "on the passive s/c = 4 paper case); use >= 48 for converged figures")
-    if case.pitch.law == "active" and case.numerics.steps_per_period < 80:
-        out.append("active pitch: thetadot jumps where the inflow angle crosses A, so C_T and eta converge slowly in "
-                   "the time step (measured +6.5% / +9.5% from 40 to 80 steps a period, s/c = 4, A = 7 deg)")
+                   f"refinement (measured {CHORDWISE_DEFAULT_CASE.quote()}); use >= {CONVERGED_CHORDWISE} for "
+                   "converged figures")
+    return out + law.warnings(case)
+
+
+def physical_warnings(summary: dict) -> list[str]:
+    """Results that no propulsor can deliver, or that are not yet periodic, said plainly."""
+    out = []
+    if not summary["power_mean"] > 0:
+        out.append(f"the mean input power is {summary['power_mean']:.4g} W (not positive): the wing extracts energy "
+                   "from the flow in this motion, so eta is not a propulsive efficiency")
+    elif summary["eta"] > 1:
+        out.append(f"eta = {summary['eta']:.4g} > 1 is not physical: the run is not converged (mesh, time step or "
+                   "periodicity), or the power definition leaves out work done on the wing")
+    per = summary["periodicity_error"]
+    if per is None:
+        out.append("one period only: periodicity cannot be checked, and the first period carries the start-up "
+                   "transient; run >= 3 periods")
+    elif per > PERIODICITY_TOLERANCE:
+        out.append(f"the mean thrust still changes by {100 * per:.2f}% between the last two periods (> "
+                   f"{100 * PERIODICITY_TOLERANCE:g}%): not periodic yet, run more periods")
     return out
 
 
@@ -164,8 +180,6 @@ def history_dataset(sim):
     hist = {k: v[:n] for k, v in sim.history.items()}
     thrust, power, heave_power = thrust_and_power(hist)
     force, moment = hist["force"], hist["moment"]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        d = np.where(np.abs(force[:, 1]) > 0, moment[:, 2] / force[:, 1], np.nan)
     z_mid = 0.5 * (sim.te_body[1:, 2] + sim.te_body[:-1, 2])
 
     def var(values, units, long_name, dims=("t",)):
@@ -177,6 +191,7 @@ def history_dataset(sim):
             "hdot": var(hist["hdot"], "m/s", "heave velocity"),
             "theta": var(hist["theta"], "rad", "pitch angle, nose up"),
             "thetadot": var(hist["thetadot"], "rad/s", "pitch rate"),
+            "thetaddot": var(hist["thetaddot"], "rad/s2", "pitch acceleration"),
             "alpha": var(hist["alpha"], "rad", "angle of attack at the pivot, theta - atan(hdot/U) (eq. 1)"),
             "F_x": var(force[:, 0], "N", "force x (streamwise)"),
             "F_y": var(force[:, 1], "N", "force y (heave direction, lift)"),
@@ -184,20 +199,21 @@ def history_dataset(sim):
             "M_x": var(moment[:, 0], "N m", "moment x about the pivot"),
             "M_y": var(moment[:, 1], "N m", "moment y about the pivot"),
             "M_z": var(moment[:, 2], "N m", "moment z about the pivot"),
-            "M_theta": var(-moment[:, 2], "N m", "pitch moment about the pitch axis, nose up"),
+            "M_theta": var(hist["pitch_moment"], "N m", "pitch moment about the pitch axis, nose up"),
             "T": var(thrust, "N", "thrust, -F_x"),
             "P_in": var(power, "W", "hydrodynamic input power, -(F_y hdot + M_theta thetadot)"),
             "P_heave": var(heave_power, "W", "heave actuator power, -F_y hdot"),
-            "thetaddot": var(hist["thetaddot"], "rad/s2", "pitch acceleration"),
-            "d": var(d, "m", "hydrodynamic centre M_z / F_y, aft of the pitch axis"),
+            "P_pitch": var(power - heave_power, "W", "pitch actuator power, -M_theta thetadot"),
+            "d": var(hydrodynamic_centre(force, moment), "m",
+                     f"hydrodynamic centre M_z / F_y, aft of the pitch axis (NaN where |F_y| < "
+                     f"{CENTRE_MASK_FRACTION:g} max |F_y|)"),
             "mu_kutta": var(hist["mu_kutta"], "m2/s", "bound circulation per strip (Kutta strip doublet)", ("t", "z")),
         },
         coords={"t": ("t", hist["t"], {"units": "s", "long_name": "time"}),
                 "z": ("z", z_mid, {"units": "m", "long_name": "strip mid-span position"})},
-        attrs={"tbem_version": __version__, "case": json.dumps(sim.case.to_dict())},
+        attrs={"tbem_version": __version__, "case": json.dumps(sim.case.to_dict()),
+               "heave": json.dumps(sim.heave.describe()), "eta_definition": sim.pitch_law.power_definition},
     )
-    law = sim.pitch_law
-    if law.name == "passive":
-        ds["P_spring"] = var(law.stiffness * hist["theta"] * hist["thetadot"], "W", "spring power K theta thetadot")
-        ds["P_damper"] = var(law.damping * hist["thetadot"] ** 2, "W", "damper power C thetadot^2 (dissipated)")
+    for name, (values, units, long_name) in sim.pitch_law.history_variables(hist).items():
+        ds[name] = var(values, units, long_name)
     return ds

@@ -23,12 +23,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tbem.forces import integrate_loads, pressure_coefficient, surface_velocity
+from tbem.forces import PressureLoads
 from tbem.frames import pitch_rotation
 from tbem.geometry.mesh import StructuredSurface
 from tbem.geometry.wing import WingGeometry
 from tbem.kernels import PanelSet, get_backend
 from tbem.morino import BodySystem
+from tbem.resources import body_memory, largest_panel_count, require_memory
 from tbem.validation import require_positive, require_real
 
 
@@ -133,7 +134,11 @@ class SteadySolver:
         self.kernels = get_backend(backend)
         self.wake_length = 1000.0 * wing.span if wake_length is None else require_positive(
             "wake_length", wake_length, unit="m")
+        n = wing.surface.num_panels
+        require_memory(body_memory(n), f"a steady solve of {n} body panels",
+                       f"fewer panels (at most about {largest_panel_count()} = 2 x chordwise x spanwise)")
         self.system = BodySystem(wing.surface.panels, self.kernels, self_influence=self_influence)
+        self.loads = PressureLoads(wing.surface)
 
     def solve(self, alpha: float) -> SteadyResult:
         """Solve at incidence ``alpha`` [rad] (nose up, |alpha| < 90 deg)."""
@@ -153,17 +158,16 @@ class SteadySolver:
         mu, mu_k = self.system.solve_kutta(-self.system.B @ sigma, W, wing.te_upper, wing.te_lower)
 
         relative_onset = np.broadcast_to(onset, panels.centroid.shape)
-        q = surface_velocity(body, mu, relative_onset)
-        cp = pressure_coefficient(q, relative_onset, self.speed)
+        loads = self.loads(mu, relative_onset, speed=self.speed, density=self.density, rotation=R)
+        cp, force, moment = loads.cp, loads.force, loads.moment
         qdyn = 0.5 * self.density * self.speed**2
-        force, moment = integrate_loads(body, cp, qdyn, np.zeros(3))
         area = wing.planform_area
         dz = np.diff(te[:, 2])
         CL_kj = 2.0 * float(np.sum(mu_k * dz)) / (self.speed * area)
         CDi = trefftz_induced_drag(te[:, 2], mu_k) / (0.5 * self.speed**2 * area)
         return SteadyResult(
             alpha=alpha, CL=force[1] / (qdyn * area), CL_kutta_joukowski=CL_kj, CDi=CDi,
-            CD_pressure=force[0] / (qdyn * area), CM=-moment[2] / (qdyn * area * wing.chord),
+            CD_pressure=force[0] / (qdyn * area), CM=loads.pitch_moment / (qdyn * area * wing.chord),
             CY=force[2] / (qdyn * area), mu=mu, sigma=sigma, cp=cp, mu_wake=mu_k, surface=body,
             wake_corners=wake_corners, force=force, moment=moment,
         )

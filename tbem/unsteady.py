@@ -1,22 +1,24 @@
-"""Unsteady Morino BEM of a heaving and pitching wing with a free (or prescribed) wake.
+"""Unsteady Morino BEM of a heaving and pitching body with a free (or prescribed) wake.
 
-METHOD.md §4-§6 with the review corrections. Per step n (t_n = n dt), :meth:`Simulation.step`:
+docs/method.md §4-§6. :meth:`Simulation.step` runs one time step t_n = n dt as named phases:
 
-1. poses the rigid body at t_n (C and B are constant in the body frame);
-2. sets the sources sigma = n·(V_B - U e_x) and the right-hand side -B sigma - D_n mu_wake;
-3. solves (C + W E) mu = b with one LU for the whole run: the Kutta row is a short strip of
-   fixed body-frame geometry along the TE bisector, of length ``kutta_strip * U * dt`` (RC1),
-   strength mu_K = mu_upperTE - mu_lowerTE (Morino's condition);
-4. computes the loads: Q = grad_s mu + (U e_x - V_B)_t, unsteady Bernoulli with the body-frame
-   dmu/dt (first order at step 1, BDF2 after; mu^-1 := mu^0), force and moment about the pivot;
-5. convects every wake node with U e_x plus the velocity induced by the body sources and all
-   doublet sheets (body, strip, wake) as vortex rings with a Vatistas core (free wake), or with
-   U e_x alone (prescribed wake), by Adams-Bashforth 2;
-6. sheds: the strip's far edge becomes a frozen wake row of strength mu_K^n, and a new attached
-   row is placed at the strip's far edge at t_{n+1}.
+1. **pose** the rigid body at t_n (C and B are constant in the body frame) and set the sources
+   sigma = n·(V_B - U e_x);
+2. **solve** (C + W E) mu = -B sigma - D mu_wake with one LU for the whole run: the Kutta row
+   is a short strip of fixed body-frame geometry along the trailing-edge bisector, of length
+   ``kutta_strip * U * dt``, strength mu_K = mu_upperTE - mu_lowerTE (Morino's condition);
+3. **loads** from :class:`tbem.forces.PressureLoads` (unsteady Bernoulli with the body-frame
+   dmu/dt, :func:`tbem.timediff.backward_derivative`); for a strongly coupled pitch law, phases
+   1-3 repeat on trial pitch states until the motion and the moment agree;
+4. **record** the step and hand the observers a :class:`tbem.records.StepRecord`;
+5. **convect** every wake node with U e_x plus the velocity induced by the body sources and
+   all doublet sheets (vortex rings with a Vatistas core; free wake), or with U e_x alone
+   (prescribed wake), by Adams-Bashforth 2 (:class:`tbem.wake.Wake`);
+6. **advance** the pitch law to t_{n+1} with the moment M_theta(t_n);
+7. **shed** the strip's far edge as a frozen wake row of strength mu_K^n and attach a new row.
 
-Frame A (onset +U e_x) holds all geometry; SI units. Thrust T = -F_x, input power
-P = -(F_y hdot + M_theta thetadot) with M_theta = -M_z the nose-up moment about the pitch axis.
+The wake enters only through a :class:`tbem.wake_evaluation.WakeEvaluator`. Frame A (onset
++U e_x) holds all geometry; SI units.
 """
 
 from __future__ import annotations
@@ -28,21 +30,25 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from tbem.config import Case
-from tbem.forces import tangential
-from tbem.geometry.wing import rectangular_wing
+from tbem.forces import Loads, PressureLoads
+from tbem.heave import heave_from_case
 from tbem.kernels import PanelSet, VortexCore, get_backend
-from tbem.kernels.panels import FAR_FIELD_FACTOR_POTENTIAL, FAR_FIELD_FACTOR_VELOCITY
-from tbem.heave import SinusoidalHeave, TabulatedHeave
 from tbem.kinematics import BodyState
 from tbem.morino import BodySystem
 from tbem.pitch_laws import PITCH_LAWS, PitchDiverged, PitchState
-from tbem.surface_gradient import gradient_operator
+from tbem.records import StepRecord
+from tbem.resources import largest_panel_count, require_memory, simulation_memory
+from tbem.timediff import backward_derivative
 from tbem.wake import Wake
+from tbem.wake_evaluation import DirectEvaluator, Sheet
 
 
 class SimulationDiverged(RuntimeError):
     """The time stepping produced non-finite or run-away values; the message names the step."""
+
+
+#: Most trial solves per step of a strongly coupled pitch law before the step is declared diverged.
+MAX_COUPLING_ITERATIONS = 30
 
 
 @dataclass(frozen=True)
@@ -59,6 +65,8 @@ class StepResult:
         Kutta-strip strengths (bound circulation per strip). [m²/s]
     force, moment : ndarray of shape (3,)
         Pressure force [N] and moment about the pivot [N m].
+    loads : Loads
+        Everything the loads path computed (surface velocity, per-panel forces, M_theta).
     """
 
     state: BodyState
@@ -68,6 +76,7 @@ class StepResult:
     mu_kutta: np.ndarray
     force: np.ndarray
     moment: np.ndarray
+    loads: Loads
 
 
 class Simulation:
@@ -76,7 +85,12 @@ class Simulation:
     Parameters
     ----------
     case : Case
-        The validated case.
+        The validated case (flow, heave, pitch law, numerics; and the wing, unless ``body`` is given).
+    body : WingGeometry, NonLiftingBody or None
+        The rigid body in its body frame (origin on the pitch axis): its ``surface``, trailing-edge
+        panels ``te_upper`` / ``te_lower`` / ``te_nodes`` / ``te_bisector()``, ``num_strips`` and
+        ``reference_length``. None builds the case's rectangular wing
+        (:func:`tbem.geometry.wing.wing_from_case`).
     backend : {"taichi", "numpy"}
         Kernel backend (Taichi needs :func:`tbem.kernels.init` first).
     far_field : bool
@@ -86,76 +100,81 @@ class Simulation:
         ``motion(t) -> BodyState`` replacing the case's heave and pitch (e.g. an impulsive start
         at constant incidence); the time step still comes from the case's frequency and
         ``steps_per_period``.
+    wake_evaluator : WakeEvaluator or None
+        How the sheets' potential and velocity are evaluated (None: every pair, with ``backend``).
     """
 
-    def __init__(self, case: Case, *, backend: str = "taichi", far_field: bool = True, motion=None) -> None:
+    def __init__(self, case, *, body=None, backend: str = "taichi", far_field: bool = True, motion=None,
+                 wake_evaluator=None) -> None:
+        from tbem.geometry.wing import wing_from_case
+
         self.case = case
-        w, nm = case.wing, case.numerics
-        self.wing = rectangular_wing(w.span, w.chord, w.section, num_chordwise=nm.chordwise,
-                                     num_spanwise=nm.spanwise, spanwise_spacing=nm.spanwise_spacing,
-                                     pitch_axis=w.pitch_axis)
-        self.kernels = get_backend(backend)
-        self.speed = case.flow.speed
-        self.density = case.flow.density
+        nm = case.numerics
         self.frequency = case.frequency
         self.period = 1.0 / self.frequency
         self.dt = self.period / nm.steps_per_period
         self.num_steps = nm.steps_per_period * nm.periods
-        if case.heave.series is not None:
-            self.heave = TabulatedHeave.from_csv(case.heave.series)
-            self.heave.check_covers(self.num_steps * self.dt, self.dt)
-        else:
-            self.heave = SinusoidalHeave(case.heave.amplitude, self.frequency)
+        num_panels = 2 * nm.chordwise * nm.spanwise if body is None else body.surface.num_panels
+        num_strips = nm.spanwise if body is None else body.num_strips
+        most = largest_panel_count()
+        require_memory(simulation_memory(num_panels, num_strips, self.num_steps),
+                       f"a run of {num_panels} body panels and {self.num_steps} steps",
+                       f"fewer panels (at most about {most} = 2 x chordwise x spanwise for the body matrices alone; "
+                       f"at spanwise = {max(num_strips, 1)} that is chordwise <= {most // (2 * max(num_strips, 1))}) "
+                       "or fewer steps (steps_per_period x periods)")
+        self.body = wing_from_case(case) if body is None else body
+        self.kernels = get_backend(backend)
+        self.speed = case.flow.speed
+        self.density = case.flow.density
+        self.heave = heave_from_case(case, self.num_steps * self.dt, self.dt)
         self.pitch_law = PITCH_LAWS[case.pitch.law].from_case(case, self.heave)
         self.motion = motion
         self.core = VortexCore(case.core_radius, "vatistas", 2.0)
         self.free_wake = nm.wake == "free"
-        self._ff_pot = FAR_FIELD_FACTOR_POTENTIAL if far_field else None
-        self._ff_vel = FAR_FIELD_FACTOR_VELOCITY if far_field else None
+        self.wake_evaluator = wake_evaluator or DirectEvaluator(backend, self.core, far_field=far_field)
 
-        surface = self.wing.surface
+        surface = self.body.surface
         self.panels_body = surface.panels  # body frame
-        self.upper, self.lower = self.wing.te_upper, self.wing.te_lower
-        # Kutta strip along the TE bisector, fixed in the body frame (RC1).
-        te = self.wing.te_nodes
-        d_low = te - surface.nodes[1]
-        d_up = te - surface.nodes[-2]
-        bis = d_low / np.linalg.norm(d_low, axis=1)[:, None] + d_up / np.linalg.norm(d_up, axis=1)[:, None]
-        bis /= np.linalg.norm(bis, axis=1)[:, None]
+        self.upper, self.lower = self.body.te_upper, self.body.te_lower
+        self.num_strips = self.body.num_strips
+        # Kutta strip along the TE bisector, fixed in the body frame (docs/method.md §4).
         self.strip_length = nm.kutta_strip * self.speed * self.dt
-        self.te_body = te
-        self.strip_end_body = te + self.strip_length * bis
-        self.strip_corners_body = np.stack([te[:-1], te[1:], self.strip_end_body[1:], self.strip_end_body[:-1]], axis=1)
+        self.te_body = self.body.te_nodes
+        self.strip_end_body = self.te_body + self.strip_length * self.body.te_bisector()
+        self.strip_corners_body = np.stack([self.te_body[:-1], self.te_body[1:], self.strip_end_body[1:],
+                                            self.strip_end_body[:-1]], axis=1)
 
         t0 = time.perf_counter()
         self.system = BodySystem(self.panels_body, self.kernels, factor=False)
         W = self.kernels.doublet_potential_matrix(self.panels_body.centroid, PanelSet.from_corners(self.strip_corners_body))
         self._lu = self.system.kutta_factor(W, self.upper, self.lower)
-        self.gradient = gradient_operator(surface)
+        self.loads = PressureLoads(surface)
+        self._added_inertia = None
         self.pitch_law.prepare(self.dt, self.added_inertia)
         self.pitch_state = self.pitch_law.initial(0.0)
         self.setup_seconds = time.perf_counter() - t0
 
-        self.wake = Wake(self.num_steps + 1, self.wing.num_spanwise)
-        self.wake.start(self.state_at(0.0).to_frame_a(self.strip_end_body))
+        self.wake = Wake(self.num_steps + 1, self.num_strips)
+        self.wake.start(self._strip_end(self.state_at(0.0)))
         self.n = 0
         self._mu_history: list[np.ndarray] = []
-        n_t, n_s = self.num_steps, self.wing.num_spanwise
+        n_t = self.num_steps
         self.history = {
             "t": np.zeros(n_t), "h": np.zeros(n_t), "hdot": np.zeros(n_t), "theta": np.zeros(n_t),
             "thetadot": np.zeros(n_t), "thetaddot": np.zeros(n_t), "alpha": np.zeros(n_t), "force": np.zeros((n_t, 3)),
-            "moment": np.zeros((n_t, 3)), "mu_kutta": np.zeros((n_t, n_s)),
+            "moment": np.zeros((n_t, 3)), "pitch_moment": np.zeros(n_t), "mu_kutta": np.zeros((n_t, self.num_strips)),
+            "coupling_iterations": np.zeros(n_t, dtype=np.int64),
         }
         self.step_seconds = np.zeros(n_t)
         #: Seconds spent per phase of the steps so far: wake influence on the body (D_n mu_w),
         #: the LU solve, loads, and wake roll-up (velocity evaluation and convection).
         self.phase_seconds = {"influence": 0.0, "solve": 0.0, "loads": 0.0, "rollup": 0.0}
         self.last: StepResult | None = None
-        #: Callables ``f(sim)`` run each step after the solve and the loads, before the wake moves:
-        #: they see the body and the wake at the same instant t_n (``sim.n`` is the step index).
+        #: Callables ``f(record)`` run each step after the solve and the loads, before the wake
+        #: moves: a :class:`tbem.records.StepRecord` of the body and the wake at the same instant.
         self.observers: list = []
 
-    # ------------------------------------------------------------------------------------------
+    # ---- queries ---------------------------------------------------------------------------------
     @property
     def proceed(self) -> bool:
         """True while steps remain."""
@@ -171,115 +190,182 @@ class Simulation:
         return BodyState(t, h, hd, hdd, p.theta, p.thetadot, p.thetaddot)
 
     def added_inertia(self) -> float:
-        """BEM added inertia about the pitch axis, with the Kutta strip (RC2, RC3). [kg m²]
+        """BEM added inertia about the pitch axis, with the Kutta strip (docs/method.md §7). [kg m²]
 
         sigma_theta = n·(-e_z x (x - X_p)) is the normal velocity of a unit nose-up rate,
         mu_theta = -(C + W E)^-1 B sigma_theta its potential, I_a = -rho sum mu_theta sigma_theta A.
         """
-        pb = self.panels_body
-        c, n = pb.centroid, pb.normal
-        sigma_theta = n[:, 0] * c[:, 1] - n[:, 1] * c[:, 0]  # n·(y, -x, 0)
-        mu_theta = -scipy.linalg.lu_solve(self._lu, self.system.B @ sigma_theta)
-        return float(-self.density * np.sum(mu_theta * sigma_theta * pb.area))
+        if self._added_inertia is None:
+            pb = self.panels_body
+            c, n = pb.centroid, pb.normal
+            sigma_theta = n[:, 0] * c[:, 1] - n[:, 1] * c[:, 0]  # n·(y, -x, 0)
+            mu_theta = -scipy.linalg.lu_solve(self._lu, self.system.B @ sigma_theta)
+            self._added_inertia = float(-self.density * np.sum(mu_theta * sigma_theta * pb.area))
+        return self._added_inertia
 
     def body_corners(self, state: BodyState) -> np.ndarray:
         """Body panel corners in frame A at ``state``, (N, 4, 3). [m]"""
         return state.to_frame_a(self.panels_body.corners)
 
-    def _dmu_dt(self, mu: np.ndarray) -> np.ndarray:
-        hist = self._mu_history
-        if len(hist) == 0:
-            return np.zeros_like(mu)  # mu^-1 := mu^0: no impulsive spike at the start
-        if len(hist) == 1:
-            return (mu - hist[-1]) / self.dt
-        return (3.0 * mu - 4.0 * hist[-1] + hist[-2]) / (2.0 * self.dt)  # BDF2
+    def _strip_end(self, state: BodyState) -> np.ndarray:
+        return state.to_frame_a(self.strip_end_body)
 
-    def step(self) -> StepResult:
-        """Advance one time step (solve at t_n, record, convect, shed)."""
-        if not self.proceed:
-            raise RuntimeError("the simulation has run all its steps")
-        t_start = time.perf_counter()
-        n, dt, U = self.n, self.dt, self.speed
-        t = n * dt
-        state = self.state_at(t)
+    # ---- phases ----------------------------------------------------------------------------------
+    def _solve(self, state: BodyState):
+        """Phases 1-3 at ``state``: pose, sources, Morino solve, loads. Returns (StepResult, wake sheet)."""
+        n, t = self.n, state.t
         R, xp = state.rotation, state.pivot
         pb = self.panels_body
         c_a = pb.centroid @ R.T + xp
         n_a = pb.normal @ R.T
-        a_a = pb.vector_area @ R.T
-        onset = np.array([U, 0.0, 0.0]) - state.point_velocity(c_a)  # U e_x - V_B
+        onset = np.array([self.speed, 0.0, 0.0]) - state.point_velocity(c_a)  # U e_x - V_B
         sigma = -np.einsum("nk,nk->n", n_a, onset)  # n·(V_B - U e_x)
         t_phase = time.perf_counter()
-        rhs = -self.system.B @ sigma
+        self.wake.attach(self._strip_end(state))  # the newest row ends at the strip's far edge at t_n
         if not np.all(np.isfinite(self.wake.active_nodes)):
             raise SimulationDiverged(f"step {n} (t = {t:.6g} s): wake nodes are not finite; likely cause: a node "
                                      "ran away (raise the core radius or reduce the time step)")
-        wake_corners = self.wake.panel_corners() if self.wake.num_rows else None
-        wake_panels = PanelSet.from_corners(wake_corners) if wake_corners is not None else None
-        if wake_panels is not None:
-            rhs -= self.kernels.doublet_potential(c_a, wake_panels, self.wake.active_mu.ravel(),
-                                                  far_field_factor=self._ff_pot)
+        sheet = None
+        rhs = -self.system.B @ sigma
+        if self.wake.num_rows and self.num_strips:
+            sheet = Sheet(PanelSet.from_corners(self.wake.panel_corners()), self.wake.active_mu.ravel())
+            rhs -= self.wake_evaluator.potential(c_a, [sheet])
         t_solve = time.perf_counter()
         mu = scipy.linalg.lu_solve(self._lu, rhs, check_finite=False)
         t_loads = time.perf_counter()
         if not np.all(np.isfinite(mu)):
-            raise SimulationDiverged(f"step {n} (t = {t:.6g} s): the doublet solution is not finite; "
-                                     "likely cause: a wake panel crossed the body (reduce the time step or raise the core radius)")
+            raise SimulationDiverged(f"step {n} (t = {t:.6g} s): the doublet solution is not finite; likely "
+                                     "cause: a wake panel crossed the body (reduce the time step or raise the core radius)")
         mu_k = mu[self.upper] - mu[self.lower]
-
-        # Loads (METHOD.md §6).
-        grad = (self.gradient @ mu).reshape(-1, 3) @ R.T
-        q = grad + tangential(onset, n_a)
-        dmu_dt = self._dmu_dt(mu)
-        cp = (np.einsum("nk,nk->n", onset, onset) - np.einsum("nk,nk->n", q, q) - 2.0 * dmu_dt) / U**2
-        qdyn = 0.5 * self.density * U**2
-        pa = -qdyn * cp[:, None] * a_a
-        force = pa.sum(axis=0)
-        moment = np.cross(c_a - xp, pa).sum(axis=0)
-        self._mu_history = (self._mu_history + [mu])[-2:]
-
-        hist = self.history
-        hist["t"][n], hist["h"][n], hist["hdot"][n] = t, state.h, state.hdot
-        hist["theta"][n], hist["thetadot"][n], hist["thetaddot"][n] = state.theta, state.thetadot, state.thetaddot
-        hist["alpha"][n] = state.angle_of_attack(U)
-        hist["force"][n], hist["moment"][n], hist["mu_kutta"][n] = force, moment, mu_k
-
-        self.last = StepResult(state, mu, sigma, cp, mu_k, force, moment)
-        t_roll = time.perf_counter()
+        loads = self.loads(mu, onset, speed=self.speed, density=self.density, rotation=R, pivot=xp,
+                           dmu_dt=backward_derivative(mu, self._mu_history, self.dt))
         ph = self.phase_seconds
         ph["influence"] += t_solve - t_phase
         ph["solve"] += t_loads - t_solve
-        ph["loads"] += t_roll - t_loads
-        for observer in self.observers:
-            observer(self)
-        t_observed = time.perf_counter()  # output time is the observers', not the solver's
+        ph["loads"] += time.perf_counter() - t_loads
+        result = StepResult(state, mu, sigma, loads.cp, mu_k, loads.force, loads.moment, loads)
+        return result, sheet
 
-        # Convect the wake with the t_n solution, then shed the strip edge.
+    def _solve_coupled(self, t: float):
+        """Phases 1-3 for an implicit pitch law: secant iteration on theta_n until the Newmark
+        response to the moment M_theta(theta_n) reproduces theta_n (|d theta| below the law's
+        tolerance). Each trial re-poses the body and re-solves with the same LU; the wake is fixed."""
+        law = self.pitch_law
+        tol = law.STRONG_TOLERANCE
+        x0 = self.pitch_state.theta
+        trial = law.trial(x0)
+        result, sheet = self._solve(self.state_at(t, trial))
+        g0 = law.response(result.loads.pitch_moment) - x0
+        x1, iterations = x0 + g0, 1
+        while abs(g0) >= tol:
+            if iterations >= MAX_COUPLING_ITERATIONS:
+                raise SimulationDiverged(
+                    f"step {self.n} (t = {t:.6g} s): the strong pitch coupling did not converge in "
+                    f"{MAX_COUPLING_ITERATIONS} trial solves (last |d theta| = {abs(g0):.3g} rad); likely cause: "
+                    "a pitch response too fast for the time step (raise steps_per_period)")
+            trial = law.trial(x1)
+            result, sheet = self._solve(self.state_at(t, trial))
+            g1 = law.response(result.loads.pitch_moment) - x1
+            iterations += 1
+            if abs(g1) < tol:
+                g0 = g1
+                break
+            # Secant on the residual g(x) = N(M(x)) - x, nearly linear in x (docs/method.md §7).
+            x_next = x1 - g1 * (x1 - x0) / (g1 - g0) if g1 != g0 else x1 + g1
+            x0, g0, x1 = x1, g1, x_next
+        self.pitch_state = trial
+        return result, sheet, iterations
+
+    def _record(self, result: StepResult, iterations: int) -> None:
+        """Phase 4: store the step in the history (the loads path is the only source of F, M)."""
+        n, state, hist = self.n, result.state, self.history
+        hist["t"][n], hist["h"][n], hist["hdot"][n] = state.t, state.h, state.hdot
+        hist["theta"][n], hist["thetadot"][n], hist["thetaddot"][n] = state.theta, state.thetadot, state.thetaddot
+        hist["alpha"][n] = state.angle_of_attack(self.speed)
+        hist["force"][n], hist["moment"][n] = result.force, result.moment
+        hist["pitch_moment"][n], hist["mu_kutta"][n] = result.loads.pitch_moment, result.mu_kutta
+        hist["coupling_iterations"][n] = iterations
+        self._mu_history = (self._mu_history + [result.mu])[-2:]
+        self.last = result
+
+    def record(self) -> StepRecord:
+        """The public record of the last solved step (the wake as it was at its solve)."""
+        r = self.last
+        state = r.state
+        R = state.rotation
+        wake = self.wake
+        return StepRecord(
+            n=self.n, t=state.t, dt=self.dt, state=state, body_nodes=state.to_frame_a(self.body.surface.nodes),
+            mu=r.mu, sigma=r.sigma, cp=r.cp, normal=self.panels_body.normal @ R.T, area=self.panels_body.area,
+            panel_force=r.loads.panel_force, force=r.force, moment=r.moment, pitch_moment=r.loads.pitch_moment,
+            mu_kutta=r.mu_kutta, te_nodes=state.to_frame_a(self.te_body), wake_nodes=wake.active_nodes,
+            wake_mu=wake.active_mu, wake_shed_time=wake.shed_time[: wake.num_rows],
+        )
+
+    def _convect(self, result: StepResult, sheet: Sheet | None) -> None:
+        """Phase 5: move the wake nodes with the t_n solution."""
         nodes = self.wake.active_nodes
-        if self.free_wake:
-            velocity = self._wake_velocity(nodes.reshape(-1, 3), state, sigma, mu, mu_k, wake_corners)
+        if self.free_wake and self.num_strips:
+            state = result.state
+            doublets = [Sheet(PanelSet.from_corners(self.body_corners(state)), result.mu),
+                        Sheet(PanelSet.from_corners(state.to_frame_a(self.strip_corners_body)), result.mu_kutta)]
+            if sheet is not None:
+                doublets.append(sheet)
+            sources = [Sheet(doublets[0].panels, result.sigma)]
+            velocity = self.wake_evaluator.velocity(nodes.reshape(-1, 3), doublets, sources)
+            velocity[:, 0] += self.speed
             velocity = velocity.reshape(nodes.shape)
-            self._check_velocity(velocity, n, t)
+            self._check_velocity(velocity)
         else:
-            velocity = np.broadcast_to(np.array([U, 0.0, 0.0]), nodes.shape)
-        self.wake.convect(velocity, dt)
-        try:
-            self.pitch_state = self.pitch_law.advance(t + dt, -moment[2])  # M_theta = -M_z at t_n
-        except PitchDiverged as exc:
-            raise SimulationDiverged(f"step {n} (t = {t:.6g} s): {exc}") from None
-        next_state = self.state_at(t + dt)
-        self.wake.shed(next_state.to_frame_a(self.strip_end_body), mu_k)
-        if not np.all(np.isfinite(self.wake.active_nodes)):
-            raise SimulationDiverged(f"step {n} (t = {t:.6g} s): wake nodes are not finite after convection")
+            velocity = np.broadcast_to(np.array([self.speed, 0.0, 0.0]), nodes.shape)
+        self.wake.convect(velocity, self.dt)
 
+    def _advance(self, result: StepResult) -> None:
+        """Phases 6-7: the pitch law to t_{n+1} with M_theta(t_n), then shed and attach."""
+        t = result.state.t
+        try:
+            self.pitch_state = self.pitch_law.advance(t + self.dt, result.loads.pitch_moment)
+        except PitchDiverged as exc:
+            raise SimulationDiverged(f"step {self.n} (t = {t:.6g} s): {exc}") from None
+        self.wake.shed(self._strip_end(self.state_at(t + self.dt)), result.mu_kutta, t)
+        if not np.all(np.isfinite(self.wake.active_nodes)):
+            raise SimulationDiverged(f"step {self.n} (t = {t:.6g} s): wake nodes are not finite after convection")
+
+    def step(self) -> StepResult:
+        """Advance one time step (solve at t_n, record, observe, convect, advance, shed)."""
+        if not self.proceed:
+            raise RuntimeError("the simulation has run all its steps")
+        t_start = time.perf_counter()
+        t = self.n * self.dt
+        if self.pitch_law.implicit and self.n > 0 and self.motion is None:
+            result, sheet, iterations = self._solve_coupled(t)
+        else:
+            (result, sheet), iterations = self._solve(self.state_at(t)), 1
+        self._record(result, iterations)
+        t_observe = time.perf_counter()
+        if self.observers:
+            record = self.record()
+            for observer in self.observers:
+                observer(record)
+        t_roll = time.perf_counter()  # output time is the observers', not the solver's
+        self._convect(result, sheet)
+        self._advance(result)
         now = time.perf_counter()
-        ph["rollup"] += now - t_observed
-        self.step_seconds[n] = now - t_start - (t_observed - t_roll)
+        self.phase_seconds["rollup"] += now - t_roll
+        self.step_seconds[self.n] = now - t_start - (t_roll - t_observe)
         self.n += 1
         if self.n % self.case.numerics.steps_per_period == 0:
             self._check_periodicity()
         return self.last
 
+    def run(self, progress=None) -> None:
+        """Run the remaining steps; ``progress(n_done, n_total)`` is called after each one."""
+        while self.proceed:
+            self.step()
+            if progress is not None:
+                progress(self.n, self.num_steps)
+
+    # ---- checks ----------------------------------------------------------------------------------
     def period_thrusts(self) -> np.ndarray:
         """Mean thrust of each completed period. [N]"""
         nsp = self.case.numerics.steps_per_period
@@ -305,26 +391,9 @@ class Simulation:
                 "(raise core_radius or steps_per_period)"
             )
 
-    def _wake_velocity(self, points, state, sigma, mu, mu_k, wake_corners):
-        """U e_x + body sources + every doublet sheet (rings with the vortex core) at points;
-        ``wake_corners`` are the frozen rows' corners the solve already built (None if none)."""
-        body_corners = self.body_corners(state)
-        body_a = PanelSet.from_corners(body_corners)
-        strip_a = state.to_frame_a(self.strip_corners_body)
-        parts = [body_corners, strip_a]
-        strengths = [mu, mu_k]
-        if wake_corners is not None:
-            parts.append(wake_corners)
-            strengths.append(self.wake.active_mu.ravel())
-        sheets = PanelSet.from_corners(np.concatenate(parts))
-        u = self.kernels.source_velocity(points, body_a, sigma, far_field_factor=self._ff_vel)
-        u += self.kernels.doublet_velocity(points, sheets, np.concatenate(strengths), core=self.core,
-                                           far_field_factor=self._ff_vel)
-        u[:, 0] += self.speed
-        return u
-
-    def _check_velocity(self, velocity, n, t):
-        scale = self.speed + 2.0 * math.pi * self.frequency * (self.case.heave.amplitude + self.wing.chord)
+    def _check_velocity(self, velocity) -> None:
+        n, t = self.n, self.n * self.dt
+        scale = self.speed + 2.0 * math.pi * self.frequency * (self.case.heave.amplitude + self.body.reference_length)
         umax = float(np.max(np.linalg.norm(velocity.reshape(-1, 3), axis=1))) if velocity.size else 0.0
         if not math.isfinite(umax) or umax > 20.0 * scale:
             raise SimulationDiverged(
@@ -332,10 +401,3 @@ class Simulation:
                 f"{scale:.3g} m/s); likely cause: the vortex core radius ({self.core.radius:g} m) is too small "
                 "for the panel size, or the time step too large"
             )
-
-    def run(self, progress=None) -> None:
-        """Run the remaining steps; ``progress(n_done, n_total)`` is called after each one."""
-        while self.proceed:
-            self.step()
-            if progress is not None:
-                progress(self.n, self.num_steps)

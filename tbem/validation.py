@@ -18,6 +18,13 @@ class InputError(ValueError):
     """An input parameter is missing, of the wrong type, or outside its allowed range."""
 
 
+def show(value) -> str:
+    """A value as the user typed it: NumPy scalars print as plain numbers (2.0, not np.float64(2.0))."""
+    if hasattr(value, "item") and getattr(value, "ndim", None) == 0:
+        value = value.item()
+    return repr(value)
+
+
 def _fmt(value: float) -> str:
     return "inf" if value == math.inf else ("-inf" if value == -math.inf else f"{value:g}")
 
@@ -48,14 +55,14 @@ def require_real(name: str, value, *, minimum: float = -math.inf, maximum: float
     hi = "]" if include_maximum and math.isfinite(maximum) else ")"
     allowed = f"allowed range is {lo}{_fmt(minimum)}, {_fmt(maximum)}{hi} [{unit}]"
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise InputError(f"{name} = {value!r} is invalid: expected a real number; {allowed}")
+        raise InputError(f"{name} = {show(value)} is invalid: expected a real number; {allowed}")
     x = float(value)
     if not math.isfinite(x):
-        raise InputError(f"{name} = {value!r} is invalid: it must be finite; {allowed}")
+        raise InputError(f"{name} = {show(value)} is invalid: it must be finite; {allowed}")
     below = x < minimum or (x == minimum and not include_minimum)
     above = x > maximum or (x == maximum and not include_maximum)
     if below or above:
-        raise InputError(f"{name} = {value!r} is invalid: {allowed}")
+        raise InputError(f"{name} = {show(value)} is invalid: {allowed}")
     return x
 
 
@@ -73,15 +80,22 @@ def require_int(name: str, value, *, minimum: int | None = None, maximum: int | 
         if isinstance(value, numbers.Real) and float(value).is_integer():
             value = int(value)
         else:
-            raise InputError(f"{name} = {value!r} is invalid: expected an integer; {allowed}")
+            raise InputError(f"{name} = {show(value)} is invalid: expected an integer; {allowed}")
     v = int(value)
     if (minimum is not None and v < minimum) or (maximum is not None and v > maximum):
-        raise InputError(f"{name} = {value!r} is invalid: {allowed}")
+        raise InputError(f"{name} = {show(value)} is invalid: {allowed}")
     return v
 
 
+def require_text(name: str, value) -> str:
+    """Return ``value`` after checking that it is a string."""
+    if not isinstance(value, str):
+        raise InputError(f"{name} = {show(value)} is invalid: expected a string (in quotes), got {type(value).__name__}")
+    return value
+
+
 def require_choice(name: str, value, choices) -> str:
-    """Return ``value`` after checking that it is one of ``choices``."""
-    if value not in choices:
-        raise InputError(f"{name} = {value!r} is unknown: choose one of {sorted(choices)}")
+    """Return ``value`` after checking that it is one of ``choices`` (strings)."""
+    if not isinstance(value, str) or value not in choices:
+        raise InputError(f"{name} = {show(value)} is unknown: choose one of {sorted(choices)}")
     return value

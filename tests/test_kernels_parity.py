@@ -67,11 +67,39 @@ def test_segment_velocity_parity(kernels, sample, core):
     assert_parity(a, b)
 
 
-def test_taichi_results_are_reproducible(kernels, sample):
-    panels, points, strengths = sample
-    first = kernels["taichi"].doublet_velocity(points, panels, strengths)
-    second = kernels["taichi"].doublet_velocity(points, panels, strengths)
-    assert np.array_equal(first, second)
+_DIGEST_SCRIPT = """
+import hashlib, sys
+sys.path.insert(0, {tests!r})
+import numpy as np
+from panel_samples import near_points, random_panels, random_points
+import tbem.kernels as k
+k.init(threads=int(sys.argv[1]))
+from tbem.kernels import PanelSet, VortexCore, get_backend
+ti = get_backend("taichi")
+panels = PanelSet.from_corners(random_panels(300, seed=21))
+points = np.vstack([random_points(400, seed=22), near_points(panels, seed=23)])
+mu = np.random.default_rng(24).normal(size=panels.num_panels)
+h = hashlib.sha256()
+for a in (ti.doublet_velocity(points, panels, mu, core=VortexCore(0.05), far_field_factor=3.0),
+          ti.doublet_potential_matrix(points, panels), ti.source_velocity(points, panels, mu)):
+    h.update(np.ascontiguousarray(a).tobytes())
+print(h.hexdigest())
+"""
+
+
+def test_taichi_results_are_bitwise_identical_across_thread_counts(tmp_path):
+    """Every kernel writes each output from one loop iteration (no reductions across threads), so
+    a result must not depend on how many threads ran it: two processes, 1 and 2 threads, compare
+    SHA-256 digests of their outputs. The pinned regression tier relies on this."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = tmp_path / "digest.py"
+    script.write_text(_DIGEST_SCRIPT.format(tests=str(Path(__file__).parent)))
+    digests = [subprocess.run([sys.executable, str(script), str(n)], capture_output=True, text=True, check=True,
+                              timeout=300).stdout.strip() for n in (1, 2)]
+    assert len(digests[0]) == 64 and digests[0] == digests[1]
 
 
 def test_empty_inputs(kernels, sample):

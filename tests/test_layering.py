@@ -1,9 +1,9 @@
-"""Architecture rules checked on the source (CONVENTIONS.md §2.1).
+"""Architecture rules checked on the source: imports point downward, ti.init only in entry points.
 
-* ``tbem.kernels`` imports nothing else from tbem: kernels know panels, not wings;
-* ``tbem`` never imports ``diagnostics`` or ``studies``;
-* no module calls ``ti.init`` at import time (only ``tbem.kernels.backend.init`` may call it,
-  inside a function).
+Each tbem module has a layer; a module may import only from strictly lower layers (kernels know
+panels, not wings; the pitch laws know the Newmark stepper, not the case file; the solver knows
+the laws, not the outputs). A module missing from the map fails the test, so a new module must
+be placed in it on purpose. ``diagnostics`` and ``studies`` sit above tbem and use its public API.
 """
 
 import ast
@@ -11,31 +11,87 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
+LAYERS = {
+    0: ["tbem._version", "tbem.validation", "tbem.frames", "tbem.accuracy", "tbem.timediff", "tbem.newmark",
+        "tbem.kernels.core", "tbem.kernels.panels", "tbem.kernels.elements", "tbem.kernels.backend",
+        "tbem.io.atomic", "tbem.wake"],
+    1: ["tbem.kernels.influence", "tbem.kernels.reference", "tbem.kinematics", "tbem.heave", "tbem.resources",
+        "tbem.geometry.airfoils", "tbem.geometry.mesh", "tbem.io.vtk"],
+    2: ["tbem.kernels", "tbem.geometry.primitives", "tbem.geometry.wing", "tbem.structure",
+        "tbem.surface_gradient", "tbem.morino", "tbem.records"],
+    3: ["tbem.pitch_laws", "tbem.forces", "tbem.wake_evaluation"],
+    4: ["tbem.config", "tbem.steady", "tbem.unsteady"],
+    5: ["tbem.results"],
+    6: ["tbem.io.run_output"],
+    7: ["tbem.cli", "tbem"],
+    8: ["tbem.__main__"],
+}
+LAYER = {name: level for level, names in LAYERS.items() for name in names}
+EMPTY_PACKAGES = {"tbem.geometry", "tbem.io"}  # namespaces only, no code
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def _tbem_imports(source: str):
+    """Modules of tbem that ``source`` imports (``from pkg import mod`` counts as pkg.mod)."""
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            yield from (a.name for a in node.names if a.name.split(".")[0] == "tbem")
+        elif isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "tbem":
+            for alias in node.names:
+                full = f"{node.module}.{alias.name}"
+                yield full if full in LAYER else node.module
+
 
 def _modules(package):
     return sorted((ROOT / package).rglob("*.py"))
 
 
-def _imports(path):
-    tree = ast.parse(path.read_text())
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            yield from (alias.name for alias in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.module:
-            yield node.module
+def _violations(name: str, source: str) -> list[str]:
+    if name not in LAYER:
+        return [f"{name} has no layer in tests/test_layering.py"]
+    out = []
+    for target in _tbem_imports(source):
+        if target == name:
+            continue
+        level = LAYER.get(target)
+        if level is None and target not in EMPTY_PACKAGES:
+            out.append(f"{name} imports {target}, which has no layer")
+        elif level is not None and level >= LAYER[name]:
+            out.append(f"{name} (layer {LAYER[name]}) imports {target} (layer {level}): not downward")
+    return out
 
 
-def test_kernels_import_only_kernels():
-    for path in _modules("tbem/kernels"):
-        for name in _imports(path):
-            if name.startswith("tbem"):
-                assert name.startswith("tbem.kernels"), f"{path.name} imports {name}"
+def test_every_module_has_a_layer_and_imports_only_downward():
+    problems = []
+    for path in _modules("tbem"):
+        name = _module_name(path)
+        if name in EMPTY_PACKAGES:
+            assert not path.read_text().strip(), f"{name} should stay an empty namespace"
+            continue
+        problems += _violations(name, path.read_text())
+    assert not problems, "\n".join(problems)
+
+
+def test_the_check_catches_an_upward_import():
+    """The rule must be able to fail: the wake importing the solver is reported."""
+    source = (ROOT / "tbem" / "wake.py").read_text() + "\nfrom tbem.unsteady import Simulation\n"
+    assert _violations("tbem.wake", source) == ["tbem.wake (layer 0) imports tbem.unsteady (layer 4): not downward"]
+    assert _violations("tbem.wake", (ROOT / "tbem" / "wake.py").read_text()) == []
 
 
 def test_tbem_does_not_import_diagnostics_or_studies():
     for path in _modules("tbem"):
-        for name in _imports(path):
-            assert not name.startswith(("diagnostics", "studies")), f"{path} imports {name}"
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else (
+                [node.module] if isinstance(node, ast.ImportFrom) and node.module else [])
+            for n in names:
+                assert not n.startswith(("diagnostics", "studies")), f"{path} imports {n}"
 
 
 def test_no_ti_init_at_import():
@@ -43,12 +99,10 @@ def test_no_ti_init_at_import():
         for path in _modules(package):
             tree = ast.parse(path.read_text())
             for node in tree.body:  # module level only
-                for call in ast.walk(node) if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)) else []:
+                if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+                    continue
+                for call in ast.walk(node):
                     if isinstance(call, ast.Call) and isinstance(call.func, ast.Attribute) and call.func.attr == "init":
                         owner = call.func.value
                         if isinstance(owner, ast.Name) and owner.id in ("ti", "taichi"):
                             raise AssertionError(f"{path} calls {owner.id}.init at import")
-
-
-def test_diagnostics_is_importable():
-    import diagnostics  # noqa: F401

@@ -1,4 +1,4 @@
-"""Sphere in uniform flow: the closed-form potential-flow solution (METHOD.md §10.3).
+"""Sphere in uniform flow: the closed-form potential-flow solution (docs/method.md §11).
 
 phi = U a³ x / (2 r³), so on the surface mu = U x / 2 and Cp = 1 - (9/4) sin²(theta), theta
 measured from the stagnation point. The test writes Cp as vortexje's sphere test does.
@@ -7,7 +7,7 @@ measured from the stagnation point. The test writes Cp as vortexje's sphere test
 import numpy as np
 import pytest
 
-from tbem.forces import pressure_coefficient, surface_velocity
+from tbem.forces import PressureLoads
 from tbem.geometry.primitives import sphere
 from tbem.morino import BodySystem
 
@@ -25,7 +25,7 @@ def solve_sphere(kernels, n_lon, n_lat, rotation=None, speed=1.0):
     sigma = -p.normal @ onset  # n·(V_B - U e_x), body at rest
     mu = system.solve(-system.B @ sigma)
     relative_onset = np.broadcast_to(onset, p.centroid.shape)
-    cp = pressure_coefficient(surface_velocity(surface, mu, relative_onset), relative_onset, speed)
+    cp = PressureLoads(surface)(mu, relative_onset, speed=speed, density=1000.0).cp  # the solvers' loads path
     cos_theta = p.centroid[:, 0] / np.linalg.norm(p.centroid, axis=1)
     C_p_ref = 1.0 - 9.0 / 4.0 * (1.0 - cos_theta**2)
     mu_ref = speed * cos_theta / 2.0

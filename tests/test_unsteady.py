@@ -20,32 +20,84 @@ def small_case(wake="free", **numerics):
 
 @pytest.fixture(scope="module")
 def free_run():
+    """A free-wake run; at step 30 an observer keeps a copy of the record (body and wake at t_30)."""
     sim = Simulation(small_case("free"))
-    frozen = None
-    while sim.proceed:
-        sim.step()
-        if sim.n == 10:
-            frozen = (sim.wake.active_mu.copy(), sim.wake.active_nodes.copy())
-    return sim, frozen
+    kept = {}
+
+    def keep(record):
+        if record.n == 10:
+            kept["mu_10"], kept["nodes_10"] = record.wake_mu.copy(), record.wake_nodes.copy()
+        if record.n == 30:
+            nodes, mu = record.wake_sheet
+            kept["record"] = record
+            kept["body"], kept["mu"], kept["sigma"] = record.body_nodes.copy(), record.mu.copy(), record.sigma.copy()
+            kept["sheet_nodes"], kept["sheet_mu"] = nodes, mu
+    sim.observers.append(keep)
+    sim.run()
+    return sim, kept
 
 
 def test_wake_rows_are_frozen_kutta_strengths(free_run):
-    """Helmholtz/Kelvin: each shed row keeps the Kutta strength of its step, so per strip the
-    shed circulation plus the bound circulation (the strip's mu_K) telescopes to zero."""
-    sim, (mu_at_10, nodes_at_10) = free_run
+    """Helmholtz: each shed row keeps the Kutta strength of its step while its nodes move."""
+    sim, kept = free_run
     np.testing.assert_array_equal(sim.wake.active_mu, sim.history["mu_kutta"])
-    np.testing.assert_array_equal(sim.wake.active_mu[:10], mu_at_10)
-    assert not np.array_equal(sim.wake.active_nodes[:10], nodes_at_10[:10])  # ... while the nodes moved
-    # Segment circulations of one strip: oldest edge mu_0, then mu_k - mu_{k-1}, then the strip's
-    # edge mu_K - mu_last; with the TE segment -mu_K (the body's mu_u - mu_l) the sum vanishes.
-    mu = np.vstack([sim.wake.active_mu, sim.last.mu_kutta[None]])
-    segments = np.vstack([mu[:1], np.diff(mu, axis=0), -sim.last.mu_kutta[None]])
-    np.testing.assert_allclose(segments.sum(axis=0), 0.0, atol=1e-14 * np.abs(mu).max())
+    np.testing.assert_array_equal(sim.wake.active_mu[:10], kept["mu_10"])
+    assert not np.array_equal(sim.wake.active_nodes[:10], kept["nodes_10"][:10])  # ... while the nodes moved
+
+
+def _sheet_corners(nodes):
+    """Panel corners of a (rows + 1, N_s + 1, 3) wake grid, in the wake's own corner order."""
+    return np.stack([nodes[1:, :-1], nodes[1:, 1:], nodes[:-1, 1:], nodes[:-1, :-1]], axis=2).reshape(-1, 4, 3)
+
+
+def test_kelvin_potential_jump_across_the_rolled_up_wake(free_run, kernels):
+    """Kelvin's theorem, in the field: a loop that goes around the wing section and through the
+    wake sheet where it was shed at t_k encloses the bound and shed vorticity since t_k, and its
+    circulation is the jump of the field potential across the sheet there. Kelvin says it is the
+    bound circulation at t_k, mu_K(t_k) from the solve of step k, and stays so while the sheet
+    rolls up. The field is the whole solution at t_30 (body doublets and sources, Kutta strip,
+    free wake), evaluated exactly with the NumPy kernels at c +- d n. A rolled-up panel is warped,
+    so d must exceed its warp for the two points to lie on opposite sides; then
+    phi(c + d n) - phi(c - d n) = [phi] + 2 d u_n + O(d²) (u_n is continuous across the sheet),
+    and the Richardson pair 2 J(d) - J(2 d) leaves [phi] + O(d²). Measured: 7e-5 of max |mu_K| on
+    the oldest row probed (start vortex, warp 0.013 m, d = 0.039 m), below 1e-6 on the others.
+    Probes stay off the tip strips, where the sheet rolls up into the tip vortex and its layers lie
+    closer together than d."""
+    from tbem.geometry.mesh import StructuredSurface
+    from tbem.kernels import PanelSet
+
+    sim, kept = free_run
+    k = kernels["numpy"]
+    body = StructuredSurface(kept["body"]).panels
+    sheet = PanelSet.from_corners(_sheet_corners(kept["sheet_nodes"]))
+    sheet_mu = kept["sheet_mu"].ravel()
+
+    def phi(points):
+        return (k.doublet_potential(points, body, kept["mu"]) + k.source_potential(points, body, kept["sigma"])
+                + k.doublet_potential(points, sheet, sheet_mu))
+
+    rows, ns = kept["sheet_mu"].shape
+    picks = [(r, j) for r in (2, 12, 25, rows - 1) for j in (ns // 2 - 1, ns // 2)]  # old rows to the Kutta strip
+    idx = np.array([r * ns + j for r, j in picks])
+    c, n = sheet.centroid[idx], sheet.normal[idx]
+    warp = sheet.non_planarity()[idx] * np.sqrt(sheet.area[idx])
+    d = np.maximum(3.0 * warp, 1e-5)[:, None]
+
+    def jump(at, dist):
+        return 2.0 * (phi(at + dist * n) - phi(at - dist * n)) - (phi(at + 2 * dist * n) - phi(at - 2 * dist * n))
+
+    bound_then = np.array([sim.history["mu_kutta"][r, j] for r, j in picks])  # row r was shed at step r
+    scale = np.abs(sim.history["mu_kutta"]).max()
+    np.testing.assert_allclose(jump(c, d), bound_then, atol=3e-4 * scale)
+    # Beyond the tips, where no sheet is, the potential is continuous: no jump.
+    off = c.copy()
+    off[:, 2] = 0.5 * sim.body.span + 0.5
+    assert np.max(np.abs(jump(off, 1e-3))) < 1e-6 * scale
 
 
 def test_free_wake_keeps_mirror_symmetry(free_run):
     sim, _ = free_run
-    mu = sim.wing.surface.grid(sim.last.mu)
+    mu = sim.body.surface.grid(sim.last.mu)
     assert np.max(np.abs(mu - mu[:, ::-1])) < 1e-9 * np.max(np.abs(mu))
     nodes = sim.wake.active_nodes
     mirrored = nodes[:, ::-1] * np.array([1.0, 1.0, -1.0])

@@ -96,7 +96,7 @@ def test_impulsive_start_follows_wagner():
                 numerics=NumericsConfig(chordwise=nc, spanwise=ns, steps_per_period=steps, periods=1, wake="prescribed"))
     sim = Simulation(case, motion=lambda t: BodyState(t, 0.0, 0.0, 0.0, alpha, 0.0, 0.0))
     lift = mid_span_forces(sim, nc, ns)[:, 1]
-    steady = SteadySolver(sim.wing).solve(alpha)
+    steady = SteadySolver(sim.body).solve(alpha)
     pa = -(0.5 * RHO * U**2) * steady.cp[:, None] * steady.surface.panels.vector_area
     mid = [ns // 2 - 1, ns // 2]
     z = sim.te_body[:, 2]

@@ -59,7 +59,7 @@ def test_free_wake_stays_symmetric_at_a_fine_mesh():
 
     sim = Simulation(Case(numerics=NumericsConfig(chordwise=24, spanwise=48, steps_per_period=40, periods=3)))
     sim.run()
-    mu = sim.wing.surface.grid(sim.last.mu)
+    mu = sim.body.surface.grid(sim.last.mu)
     assert np.max(np.abs(mu - mu[:, ::-1])) < 1e-4 * np.max(np.abs(mu))
     s = summary(sim)
     assert abs(s["side_force_mean"]) < 1e-6 * s["thrust_mean"]

@@ -21,8 +21,13 @@ def test_active_law_in_the_solver():
     beta = np.arctan(np.abs(sim.history["hdot"]) / case.flow.speed)
     assert np.all(sim.history["theta"][beta <= math.radians(7.0)] == 0.0)
     s = summary(sim)
-    assert s["eta_definition"].startswith("hydrodynamic") and s["eta"] == s["eta_hydro"]
-    assert s["pitch"]["law"] == "active"
+    # The actively driven pitch: eta on the whole hydrodynamic power, written out here from the
+    # raw force and moment histories (paper eq. 3; M_theta = -M_z nose up).
+    last = slice(24, 48)
+    f, m, h = sim.history["force"][last], sim.history["moment"][last], sim.history
+    power = -(f[:, 1] * h["hdot"][last] + (-m[:, 2]) * h["thetadot"][last])
+    assert s["eta"] == pytest.approx(np.mean(-f[:, 0]) * case.flow.speed / np.mean(power), rel=1e-12)
+    assert s["eta_definition"].startswith("hydrodynamic")
 
 
 def passive_summary(steps_per_period, periods=3):
@@ -30,29 +35,23 @@ def passive_summary(steps_per_period, periods=3):
                            "numerics": {**NUMERICS, "steps_per_period": steps_per_period, "periods": periods}})
     sim = Simulation(case)
     sim.run()
-    return summary(sim)
+    return {**summary(sim), "_sim": sim}
 
 
 def test_passive_summary_reports_both_powers_and_the_structure():
     s = passive_summary(40)
-    assert s["eta_definition"].startswith("heave power") and s["eta"] == s["eta_heave"]
+    # Only the heave is actuated: eta on -F_y hdot alone, written out from the raw histories.
+    sim = s["_sim"]
+    last = slice(80, 120)
+    f, h = sim.history["force"][last], sim.history
+    assert s["eta"] == pytest.approx(np.mean(-f[:, 0]) * sim.speed / np.mean(-f[:, 1] * h["hdot"][last]), rel=1e-12)
+    assert s["eta_definition"].startswith("heave power") and s["eta"] != s["eta_hydro"]
     p = s["pitch"]
     for key in ("K_star", "I_star", "omega_n_over_omega", "damping_ratio_in_water", "shell_mass",
                 "spring_power_mean", "damper_power_mean", "pitch_power_mean", "added_inertia_bem"):
         assert np.isfinite(p[key])
     assert p["damping_ratio_in_water"] < 1.0  # critically damped in air, underdamped in water
     assert abs(p["spring_power_mean"]) < 1e-3 * p["damper_power_mean"]  # periodic: <K theta thetadot> = 0
-
-
-def test_passive_energy_balance_closes_as_the_step_shrinks():
-    """<M_theta thetadot> = <C thetadot²> once periodic, up to the staggered coupling's one-step lag
-    of the moment: measured 105.4 vs 58.5 W at 40 steps a period and 85.6 vs 60.5 W at 80: the gap
-    halves with dt (first order)."""
-    gaps = []
-    for spp in (40, 80):
-        p = passive_summary(spp)["pitch"]
-        gaps.append(abs(p["pitch_power_mean"] - p["damper_power_mean"]) / p["damper_power_mean"])
-    assert gaps[1] < 0.65 * gaps[0]
 
 
 def test_heave_series_reproduces_the_sinusoid(tmp_path):

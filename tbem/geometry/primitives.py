@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from tbem.geometry.mesh import StructuredSurface
@@ -35,3 +37,45 @@ def sphere(radius: float, num_longitude: int, num_latitude: int) -> StructuredSu
     nodes[:, 0] = [0.0, 0.0, -radius]
     nodes[:, -1] = [0.0, 0.0, radius]
     return StructuredSurface(nodes, periodic_i=True)
+
+
+@dataclass(frozen=True)
+class NonLiftingBody:
+    """A closed body with no trailing edge: no Kutta condition and no wake (verification cases).
+
+    It offers what :class:`tbem.unsteady.Simulation` asks of a body: the surface in the body frame
+    (origin on the pitch axis), the trailing-edge bookkeeping (empty here) and a length scale.
+
+    Attributes
+    ----------
+    surface : StructuredSurface
+        The body, outward normals. [m]
+    reference_length : float
+        Length scale of the body (e.g. the diameter). [m]
+    """
+
+    surface: StructuredSurface
+    reference_length: float
+
+    num_strips = 0
+
+    @property
+    def te_lower(self) -> np.ndarray:
+        """No trailing-edge panels."""
+        return np.zeros(0, dtype=int)
+
+    te_upper = te_lower
+
+    @property
+    def te_nodes(self) -> np.ndarray:
+        """No trailing-edge nodes, shape (0, 3)."""
+        return np.zeros((0, 3))
+
+    def te_bisector(self) -> np.ndarray:
+        """No trailing edge, shape (0, 3)."""
+        return np.zeros((0, 3))
+
+
+def sphere_body(radius: float, num_longitude: int, num_latitude: int) -> NonLiftingBody:
+    """A :func:`sphere` as a body the unsteady solver can move (centre on the pitch axis)."""
+    return NonLiftingBody(sphere(radius, num_longitude, num_latitude), 2.0 * radius)

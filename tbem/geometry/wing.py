@@ -109,6 +109,25 @@ class WingGeometry:
         """s c. [m²]"""
         return self.span * self.chord
 
+    @property
+    def reference_length(self) -> float:
+        """The chord c, the length scale of the body's motion. [m]"""
+        return self.chord
+
+    @property
+    def num_strips(self) -> int:
+        """Spanwise strips that shed wake, N_s."""
+        return self.num_spanwise
+
+    def te_bisector(self) -> np.ndarray:
+        """Unit bisector of the trailing-edge wedge at each TE node, (N_s + 1, 3), pointing aft."""
+        nodes = self.surface.nodes
+        te = nodes[0]
+        d_low = te - nodes[1]
+        d_up = te - nodes[-2]
+        bis = d_low / np.linalg.norm(d_low, axis=1)[:, None] + d_up / np.linalg.norm(d_up, axis=1)[:, None]
+        return bis / np.linalg.norm(bis, axis=1)[:, None]
+
 
 def rectangular_wing(
     span: float,
@@ -177,3 +196,10 @@ def rectangular_wing(
         raise InputError("tip_radius = 0 leaves the tips open: the Dirichlet formulation needs a closed body (> 0)")
     surface = StructuredSurface(nodes, periodic_i=False)
     return WingGeometry(surface, span, chord, profile, pitch_axis, tip_radius, spanwise_spacing)
+
+
+def wing_from_case(case) -> WingGeometry:
+    """The rectangular wing a case describes ([wing] and the mesh keys of [numerics])."""
+    w, nm = case.wing, case.numerics
+    return rectangular_wing(w.span, w.chord, w.section, num_chordwise=nm.chordwise, num_spanwise=nm.spanwise,
+                            spanwise_spacing=nm.spanwise_spacing, pitch_axis=w.pitch_axis)

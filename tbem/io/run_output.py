@@ -19,9 +19,7 @@ import json
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-import numpy as np
-
-from tbem import __version__
+from tbem._version import __version__
 from tbem.io.atomic import atomic_path, write_json, write_text
 from tbem.io.vtk import write_surface
 
@@ -39,50 +37,49 @@ def pvd_text(entries: list[tuple[float, str]] | list[tuple[float, str, int]]) ->
 class RunWriter:
     """Observer of a :class:`tbem.unsteady.Simulation` that writes its outputs.
 
+    It sees each step through its :class:`tbem.records.StepRecord` only.
+
     Parameters
     ----------
     out_dir : path
         Output folder (created).
     vtk_every : int
         Write body and wake snapshots every this many steps (0: none); the last step always.
+    num_steps : int
+        Steps of the run (the last one is always written).
+    case : dict
+        The case, recorded in every file with the tbem version.
     """
 
-    def __init__(self, out_dir, vtk_every: int = 1) -> None:
+    def __init__(self, out_dir, vtk_every: int = 1, *, num_steps: int, case: dict) -> None:
         self.out_dir = Path(out_dir)
         self.vtk_dir = self.out_dir / "vtk"
         self.vtk_every = int(vtk_every)
+        self.num_steps = int(num_steps)
+        self.meta = {"tbem_version": __version__, "case": json.dumps(case)}
         self.vtk_dir.mkdir(parents=True, exist_ok=True)
         (self.out_dir / "summary.json").unlink(missing_ok=True)
         self.body_entries: list[tuple[float, str]] = []
         self.wake_entries: list[tuple[float, str]] = []
 
-    def _meta(self, sim) -> dict:
-        return {"tbem_version": __version__, "case": json.dumps(sim.case.to_dict())}
-
-    def snapshot(self, sim) -> None:
-        """Write the body and the wake at the current solve instant t_n."""
-        step = sim.last
-        n = sim.n
-        t = step.state.t
-        body_nodes = step.state.to_frame_a(sim.wing.surface.nodes)
+    def snapshot(self, record) -> None:
+        """Write the body and the wake of a :class:`tbem.records.StepRecord` (the solve instant t_n)."""
+        n, t = record.n, record.t
         name = f"body_{n:06d}.vtp"
-        write_surface(self.vtk_dir / name, body_nodes, {"mu": step.mu, "sigma": step.sigma, "Cp": step.cp}, self._meta(sim))
+        write_surface(self.vtk_dir / name, record.body_nodes,
+                      {"mu": record.mu, "sigma": record.sigma, "Cp": record.cp}, self.meta)
         self.body_entries.append((t, name))
-        # The frozen rows (oldest first), then the Kutta strip from its far edge to the TE.
-        wake = sim.wake
-        te = step.state.to_frame_a(sim.te_body)
-        nodes = np.concatenate([wake.active_nodes, te[None]], axis=0)
-        mu = np.concatenate([wake.active_mu, step.mu_kutta[None]], axis=0)
+        nodes, mu = record.wake_sheet  # the frozen rows (oldest first), then the Kutta strip to the TE
         if nodes.shape[0] >= 2:
             name = f"wake_{n:06d}.vtp"
-            write_surface(self.vtk_dir / name, nodes, {"mu": mu.reshape(-1)}, self._meta(sim))
+            write_surface(self.vtk_dir / name, nodes, {"mu": mu.reshape(-1)}, self.meta)
             self.wake_entries.append((t, name))
 
-    def __call__(self, sim) -> None:
+    def __call__(self, record) -> None:
         """Per-step observer (see :attr:`tbem.unsteady.Simulation.observers`)."""
-        n = sim.n
-        if self.vtk_every and (n % self.vtk_every == 0 or n == sim.num_steps - 1):
-            self.snapshot(sim)
+        n = record.n
+        if self.vtk_every and (n % self.vtk_every == 0 or n == self.num_steps - 1):
+            self.snapshot(record)
 
     def finish(self, sim, summary: dict) -> dict:
         """Write the series files, history.nc and (last) summary.json; return the paths."""

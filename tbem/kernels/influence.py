@@ -37,18 +37,30 @@ from tbem.kernels.elements import (
     vortex_segment_velocity,
     vec3,
 )
-from tbem.kernels.panels import PanelSet, as_points, as_strengths
+from tbem.kernels.panels import (
+    BLEND,
+    ROW_AREA,
+    ROW_AREA_CENTROID,
+    ROW_CORNERS,
+    ROW_DIAMETER,
+    ROW_NORMAL,
+    ROW_PROJECTED,
+    PanelSet,
+    as_points,
+    as_strengths,
+    far_field_squared,
+)
 
 nd1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
 nd2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
-nd3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
 
 
-#: Width of the blend from the exact to the point form, as a fraction of the switch distance.
-BLEND = 0.2
-
-# Rows of PanelSet.table (structure of arrays, one column per panel).
-_CORNERS, _PROJECTED, _CENTROID, _NORMAL, _AREA, _DIAMETER = 0, 12, 24, 27, 30, 31
+# Rows of PanelSet.table (structure of arrays, one column per panel), defined in panels.py.
+_CORNERS, _PROJECTED, _CENTROID = ROW_CORNERS, ROW_PROJECTED, ROW_AREA_CENTROID
+_NORMAL, _AREA, _DIAMETER = ROW_NORMAL, ROW_AREA, ROW_DIAMETER
+# First rows of each corner (true and projected), as plain compile-time constants.
+_C1, _C2, _C3, _C4 = (_CORNERS + 3 * k for k in range(4))
+_Q1, _Q2, _Q3, _Q4 = (_PROJECTED + 3 * k for k in range(4))
 
 
 @ti.func
@@ -86,7 +98,7 @@ def _doublet_phi(p, j, t: ti.template(), far2: ti.f64, use_far: ti.template()) -
     if w > 0.0:
         out = w * point_doublet_potential(p, _col(t, _CENTROID, j), _col(t, _NORMAL, j), t[_AREA, j])
     if w < 1.0:
-        out += (1.0 - w) * doublet_quad_potential(p, _col(t, 0, j), _col(t, 3, j), _col(t, 6, j), _col(t, 9, j))
+        out += (1.0 - w) * doublet_quad_potential(p, _col(t, _C1, j), _col(t, _C2, j), _col(t, _C3, j), _col(t, _C4, j))
     return out
 
 
@@ -99,8 +111,8 @@ def _source_phi(p, j, t: ti.template(), far2: ti.f64, use_far: ti.template()) ->
     if w > 0.0:
         out = w * point_source_potential(p, _col(t, _CENTROID, j), t[_AREA, j])
     if w < 1.0:
-        out += (1.0 - w) * source_quad_potential(p, _col(t, 12, j), _col(t, 15, j), _col(t, 18, j),
-                                                 _col(t, 21, j), _col(t, _NORMAL, j))
+        out += (1.0 - w) * source_quad_potential(p, _col(t, _Q1, j), _col(t, _Q2, j), _col(t, _Q3, j),
+                                                 _col(t, _Q4, j), _col(t, _NORMAL, j))
     return out
 
 
@@ -114,7 +126,7 @@ def _doublet_u(p, j, t: ti.template(), far2: ti.f64, use_far: ti.template(), rc:
     if w > 0.0:
         out = w * point_doublet_velocity(p, _col(t, _CENTROID, j), _col(t, _NORMAL, j), t[_AREA, j])
     if w < 1.0:
-        out += (1.0 - w) * doublet_quad_velocity(p, _col(t, 0, j), _col(t, 3, j), _col(t, 6, j), _col(t, 9, j),
+        out += (1.0 - w) * doublet_quad_velocity(p, _col(t, _C1, j), _col(t, _C2, j), _col(t, _C3, j), _col(t, _C4, j),
                                                  rc, model, expo)
     return out
 
@@ -128,8 +140,8 @@ def _source_u(p, j, t: ti.template(), far2: ti.f64, use_far: ti.template()) -> v
     if w > 0.0:
         out = w * point_source_velocity(p, _col(t, _CENTROID, j), t[_AREA, j])
     if w < 1.0:
-        out += (1.0 - w) * source_quad_velocity(p, _col(t, 12, j), _col(t, 15, j), _col(t, 18, j),
-                                                _col(t, 21, j), _col(t, _NORMAL, j))
+        out += (1.0 - w) * source_quad_velocity(p, _col(t, _Q1, j), _col(t, _Q2, j), _col(t, _Q3, j),
+                                                _col(t, _Q4, j), _col(t, _NORMAL, j))
     return out
 
 
@@ -202,11 +214,8 @@ def _k_segment_velocity(pts: nd2, seg: nd2, gamma: nd1, rc: ti.f64, model: ti.te
 
 def _far(far_field_factor: float | None) -> tuple[float, bool]:
     """(R², use_far) for the kernels; the flag compiles the far-field test out of exact runs."""
-    if far_field_factor is None:
-        return 0.0, False
-    if not (np.isfinite(far_field_factor) and far_field_factor > 1.0):
-        raise ValueError(f"far_field_factor = {far_field_factor!r} is invalid: it must be None or a finite number > 1")
-    return float(far_field_factor) ** 2, True
+    far2 = far_field_squared(far_field_factor)
+    return (0.0, False) if far2 is None else (far2, True)
 
 
 def _matrix(kernel, points, panels: PanelSet, far_field_factor) -> np.ndarray:

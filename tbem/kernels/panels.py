@@ -31,6 +31,35 @@ import numpy as np
 FAR_FIELD_FACTOR_POTENTIAL = 15.0
 FAR_FIELD_FACTOR_VELOCITY = 25.0
 
+#: Width of the blend from the exact to the point form, as a fraction of the switch distance:
+#: between R and (1 + BLEND) R diameters a smoothstep blends the two, so every kernel is
+#: continuous in the receiver position (both backends use this one value).
+BLEND = 0.2
+
+# Rows of PanelSet.table (structure of arrays, one column per panel); both backends index by these.
+ROW_CORNERS = 0  # 12 rows: corner k, component c at 3 k + c
+ROW_PROJECTED = 12  # 12 rows, the same for the projected corners
+ROW_AREA_CENTROID = 24  # 3 rows
+ROW_NORMAL = 27  # 3 rows
+ROW_AREA = 30
+ROW_DIAMETER = 31
+TABLE_ROWS = 32
+
+
+def far_field_squared(far_field_factor: float | None) -> float | None:
+    """Check a far-field factor and return its square (None: every evaluation exact).
+
+    Raises
+    ------
+    ValueError
+        Unless ``far_field_factor`` is None or a finite number > 1 (panel diameters).
+    """
+    if far_field_factor is None:
+        return None
+    if not (np.isfinite(far_field_factor) and far_field_factor > 1.0):
+        raise ValueError(f"far_field_factor = {far_field_factor!r} is invalid: it must be None or a finite number > 1")
+    return float(far_field_factor) ** 2
+
 
 @dataclass(frozen=True)
 class PanelSet:
@@ -119,9 +148,10 @@ class PanelSet:
         offset = np.einsum("nkc,nc->nk", corners - centroid[:, None, :], normal)
         projected = corners - offset[:, :, None] * normal[:, None, :]
         diameter = np.maximum(np.linalg.norm(d13, axis=1), np.linalg.norm(d24, axis=1))
-        table = np.concatenate(
+        table = np.concatenate(  # the row order of ROW_* above
             [corners.reshape(-1, 12).T, projected.reshape(-1, 12).T, area_centroid.T, normal.T, area[None], diameter[None]]
         )
+        assert table.shape[0] == TABLE_ROWS
         return cls(
             corners=corners,
             projected=np.ascontiguousarray(projected),
@@ -132,6 +162,14 @@ class PanelSet:
             diameter=np.ascontiguousarray(diameter),
             table=np.ascontiguousarray(table),
         )
+
+    @classmethod
+    def concatenate(cls, sets) -> "PanelSet":
+        """One PanelSet of several, in order (no geometry is recomputed)."""
+        sets = list(sets)
+        fields = ("corners", "projected", "centroid", "area_centroid", "normal", "area", "diameter")
+        parts = {f: np.ascontiguousarray(np.concatenate([getattr(s, f) for s in sets])) for f in fields}
+        return cls(**parts, table=np.ascontiguousarray(np.concatenate([s.table for s in sets], axis=1)))
 
     def non_planarity(self) -> np.ndarray:
         """Warp of each panel, ``max_k |(P_k - c)·n| / sqrt(A)``, ndarray of shape (N,). [-]"""

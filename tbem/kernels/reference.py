@@ -12,7 +12,19 @@ from __future__ import annotations
 import numpy as np
 
 from tbem.kernels.core import NO_CORE, VortexCore
-from tbem.kernels.panels import PanelSet, as_points, as_strengths
+from tbem.kernels.panels import (
+    BLEND,
+    ROW_AREA,
+    ROW_AREA_CENTROID,
+    ROW_CORNERS,
+    ROW_DIAMETER,
+    ROW_NORMAL,
+    ROW_PROJECTED,
+    PanelSet,
+    as_points,
+    as_strengths,
+    far_field_squared,
+)
 
 INV_4PI = 1.0 / (4.0 * np.pi)
 _ROWS = 16  # receivers per block: (16, N) temporaries stay in cache (measured best of 4-64)
@@ -74,16 +86,16 @@ def _corner_offsets(p, table, first_row):
 
 
 def _normal(table):
-    return (table[27], table[28], table[29])
+    return (table[ROW_NORMAL], table[ROW_NORMAL + 1], table[ROW_NORMAL + 2])
 
 
 def _doublet_phi(p, table):
-    r, lengths = _corner_offsets(p, table, 0)
+    r, lengths = _corner_offsets(p, table, ROW_CORNERS)
     return INV_4PI * _quad_solid_angle(r, lengths)
 
 
 def _source_phi(p, table):
-    r, lengths = _corner_offsets(p, table, 12)
+    r, lengths = _corner_offsets(p, table, ROW_PROJECTED)
     n = _normal(table)
     acc = 0.0
     for e in range(4):
@@ -96,7 +108,7 @@ def _source_phi(p, table):
 
 
 def _source_u(p, table):
-    r, lengths = _corner_offsets(p, table, 12)
+    r, lengths = _corner_offsets(p, table, ROW_PROJECTED)
     n = _normal(table)
     u = _scale(_quad_solid_angle(r, lengths), n)
     for e in range(4):
@@ -141,7 +153,7 @@ def _segment_rel(ra, rb, ia, ib, core: VortexCore):
 
 
 def _doublet_u(p, table, core: VortexCore):
-    r, lengths = _corner_offsets(p, table, 0)
+    r, lengths = _corner_offsets(p, table, ROW_CORNERS)
     inv = [_inv(length) for length in lengths]
     u = (0.0, 0.0, 0.0)
     for e in range(4):
@@ -150,43 +162,42 @@ def _doublet_u(p, table, core: VortexCore):
     return u
 
 
-BLEND = 0.2  # the twin of tbem.kernels.influence.BLEND
 
 
 def _far_weight(p, table, far2):
     """Smoothstep weight of the point form (0 inside R D, 1 beyond (1 + BLEND) R D); None if all 0."""
     if far2 == 0.0:
         return None
-    r = _rel(p, table, 24)
-    x = np.clip((np.sqrt(_dot(r, r) / (far2 * table[31] ** 2)) - 1.0) / BLEND, 0.0, 1.0)
+    r = _rel(p, table, ROW_AREA_CENTROID)
+    x = np.clip((np.sqrt(_dot(r, r) / (far2 * table[ROW_DIAMETER] ** 2)) - 1.0) / BLEND, 0.0, 1.0)
     w = x * x * (3.0 - 2.0 * x)
     return w if w.any() else None
 
 
 def _point_doublet_phi(p, table):
-    r = _rel(p, table, 24)
+    r = _rel(p, table, ROW_AREA_CENTROID)
     rn = np.sqrt(_dot(r, r))
-    return INV_4PI * table[30] * _dot(_normal(table), r) / rn**3
+    return INV_4PI * table[ROW_AREA] * _dot(_normal(table), r) / rn**3
 
 
 def _point_source_phi(p, table):
-    r = _rel(p, table, 24)
-    return -INV_4PI * table[30] / np.sqrt(_dot(r, r))
+    r = _rel(p, table, ROW_AREA_CENTROID)
+    return -INV_4PI * table[ROW_AREA] / np.sqrt(_dot(r, r))
 
 
 def _point_doublet_u(p, table):
-    r = _rel(p, table, 24)
+    r = _rel(p, table, ROW_AREA_CENTROID)
     r2 = _dot(r, r)
     n = _normal(table)
-    a = INV_4PI * table[30] / (r2 * np.sqrt(r2))
+    a = INV_4PI * table[ROW_AREA] / (r2 * np.sqrt(r2))
     b = 3.0 * _dot(n, r) / r2
     return tuple(a * (n[k] - b * r[k]) for k in range(3))
 
 
 def _point_source_u(p, table):
-    r = _rel(p, table, 24)
+    r = _rel(p, table, ROW_AREA_CENTROID)
     rn = np.sqrt(_dot(r, r))
-    return _scale(INV_4PI * table[30] / rn**3, r)
+    return _scale(INV_4PI * table[ROW_AREA] / rn**3, r)
 
 
 def _with_far(exact, point, p, table, far2):
@@ -201,11 +212,8 @@ def _with_far(exact, point, p, table, far2):
 
 # ---- drivers -----------------------------------------------------------------------------------
 def _far2(far_field_factor):
-    if far_field_factor is None:
-        return 0.0
-    if not (np.isfinite(far_field_factor) and far_field_factor > 1.0):
-        raise ValueError(f"far_field_factor = {far_field_factor!r} is invalid: it must be None or a finite number > 1")
-    return float(far_field_factor) ** 2
+    far2 = far_field_squared(far_field_factor)
+    return 0.0 if far2 is None else far2
 
 
 def _blocks(points):

@@ -1,0 +1,52 @@
+"""Measured accuracy limits of the discretisation: one table, quoted by the summaries' warnings.
+
+Each entry records a measured change of C_T and eta under refinement, what was refined, and on
+which case, so the warnings printed next to a result state numbers that were actually measured
+(docs/method.md §12 gives the full convergence tables). Re-measure and update an entry here,
+never in the strings that quote it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class MeasuredChange:
+    """Relative change of C_T and eta when one numerical knob is refined.
+
+    Attributes
+    ----------
+    knob : str
+        What was refined, as the user writes it (e.g. "chordwise 24 -> 48").
+    case : str
+        The case it was measured on.
+    d_thrust, d_eta : float
+        Relative changes of C_T and eta. [-]
+    """
+
+    knob: str
+    case: str
+    d_thrust: float
+    d_eta: float
+
+    def quote(self) -> str:
+        """'-5.3% / -3.2% from chordwise 24 -> 48 on the default case'."""
+        return f"{100 * self.d_thrust:+.1f}% / {100 * self.d_eta:+.1f}% from {self.knob} on {self.case}"
+
+
+#: Panels per side from which C_T and eta change by less than 2% under chordwise refinement
+#: (default case: 48 -> 96 changes C_T by -1.7% and eta by -0.95%).
+CONVERGED_CHORDWISE = 48
+
+#: Below this many panels per side the pressure-integrated thrust is far from converged
+#: (tens of % on coarse chordwise meshes, below 16 per side).
+COARSE_CHORDWISE = 20
+
+CHORDWISE_DEFAULT_CASE = MeasuredChange("chordwise 24 -> 48", "the default case", -0.053, -0.032)
+CHORDWISE_PASSIVE_CASE = MeasuredChange("chordwise 20 -> 40", "the passive s/c = 4 paper case", -0.13, -0.11)
+
+#: Steps a period below which the active law's C_T and eta are not converged in the time step.
+ACTIVE_LAW_STEPS = 80
+ACTIVE_LAW_TIME_STEP = MeasuredChange("40 -> 80 steps a period", "the active s/c = 4, A = 7 deg paper case",
+                                      +0.065, +0.095)
