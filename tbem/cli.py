@@ -1,13 +1,22 @@
-"""Command-line interface: ``tbem steady ...`` and ``tbem run [CASE.toml] --out DIR``.
+"""Command-line interface: ``tbem steady ...``, ``tbem run [CASE.toml] --out DIR`` and
+``tbem check [CASE.toml]``.
 
-``main(argv)`` returns the exit status: 0 on success, 2 for invalid input (argparse's own
-convention, kept for values it cannot check such as a negative span), 1 for a failed run.
+``main(argv)`` returns the exit status and never ends in a traceback:
+
+* 0 on success;
+* 2 for invalid input: a bad option or case value (the message names it as typed, with its value
+  and the allowed range), an unreadable case file, an output folder that cannot be used, or a
+  problem too large for the memory (argparse's own convention for usage errors);
+* 1 for a failed run (a diverged simulation, an output that could not be written, an internal
+  error; ``TBEM_TRACEBACK=1`` shows the traceback of the last);
+* 130 when interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -15,14 +24,24 @@ from pathlib import Path
 import numpy as np
 
 from tbem._version import __version__
-from tbem.validation import InputError
+from tbem.kernels import BACKENDS
+from tbem.validation import InputError, require_int, require_real, show
 
-EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+#: Range of the dimensional scales of ``tbem steady`` (--chord [m], --speed [m/s], --density
+#: [kg/m^3], and the most --span-over-chord): wide, and clear of floating-point over/underflow.
+_SCALE = (1e-6, 1e6)
 
 
+# ---- shared checks ---------------------------------------------------------------------------------
 def _add_backend_options(p) -> None:
-    p.add_argument("--backend", default="taichi", choices=["taichi", "numpy"], help="kernel backend")
-    p.add_argument("--threads", type=int, default=None, help="CPU threads for taichi (default: all)")
+    p.add_argument("--backend", default=BACKENDS[0], choices=list(BACKENDS), help="kernel backend")
+    p.add_argument("--threads", type=int, default=None, help="CPU threads for taichi (>= 1; default: all)")
+
+
+def _check_backend_options(args) -> None:
+    if args.threads is not None:
+        require_int("--threads", args.threads, minimum=1)
 
 
 def _init_backend(args) -> None:
@@ -32,6 +51,58 @@ def _init_backend(args) -> None:
         init(threads=args.threads)
 
 
+def _check_out_dir(out: Path, owned, overwrite: bool) -> list[Path]:
+    """Check, before any work, that ``--out`` can take the outputs; return the old outputs
+    there that ``--overwrite`` will remove (none without it: old outputs are an error)."""
+    from tbem.io.run_output import existing_outputs
+
+    name = f"--out = {str(out)!r}"
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{name} is invalid: it is an existing file, not a folder")
+    if out.is_dir():
+        if not os.access(out, os.W_OK | os.X_OK):
+            raise InputError(f"{name} is invalid: the folder is not writable")
+        old = existing_outputs(out, owned)
+        if old and not overwrite:
+            shown = ", ".join(str(p.relative_to(out)) for p in old[:3]) + (f" and {len(old) - 3} more"
+                                                                           if len(old) > 3 else "")
+            raise InputError(f"{name} already holds the outputs of an earlier run ({shown}): give --overwrite to "
+                             "remove them first, or choose another --out")
+        return old
+    parent = out.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise InputError(f"{name} cannot be created: {str(parent)!r} is a file, not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(f"{name} cannot be created: the folder {str(parent)!r} is not writable")
+    return []
+
+
+def _prepare_out_dir(out: Path, old: list[Path]) -> None:
+    """Remove an earlier run's outputs (``--overwrite``) and create the folder."""
+    from tbem.io.run_output import remove_outputs
+
+    try:
+        remove_outputs(old)
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--out = {str(out)!r} cannot be used: {exc.strerror or exc}") from None
+
+
+def _load_case(path: Path | None):
+    """The case of ``path`` (None: the built-in default); an empty file is noted on stderr."""
+    from tbem.config import Case, default_case, read_case_file
+
+    if path is None:
+        return default_case()
+    data = read_case_file(path)
+    if not data:
+        print(f"tbem: note: case file {str(path)} is empty: running the built-in default case", file=sys.stderr)
+    return Case.from_dict(data)
+
+
+# ---- tbem steady -----------------------------------------------------------------------------------
 def _add_steady(sub) -> None:
     p = sub.add_parser(
         "steady",
@@ -52,57 +123,106 @@ def _add_steady(sub) -> None:
     _add_backend_options(p)
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     p.add_argument("--out", type=Path, default=None, help="folder for body.vtp (mu, sigma, Cp) and summary.json")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the body.vtp and summary.json of an earlier run in --out")
     p.set_defaults(handler=_run_steady)
 
 
 def _run_steady(args) -> int:
+    from tbem.geometry.airfoils import Naca4
+    from tbem.geometry.wing import default_num_spanwise
+    from tbem.io.run_output import STEADY_OUTPUTS
+    from tbem.resources import body_memory, largest_panel_count, require_memory
+
+    # Every option is checked, under the name typed, before anything is built or allocated.
+    _check_backend_options(args)
+    try:
+        profile = Naca4.from_code(args.section)
+    except InputError as exc:
+        text = str(exc)
+        raise InputError("--" + text if text.startswith("section = ") else f"--section = {args.section!r}: {text}") \
+            from None
+    section = profile.name
+    try:  # the rounded tips (radius t/2) need s >= t
+        span_over_chord = require_real("--span-over-chord", args.span_over_chord, minimum=profile.thickness,
+                                       maximum=_SCALE[1])
+    except InputError as exc:
+        raise InputError(f"{exc} (the rounded tips of {section} need s/c >= its thickness t/c = "
+                         f"{profile.thickness:g})" if np.isfinite(args.span_over_chord) else str(exc)) from None
+    alpha_deg = require_real("--alpha-deg", args.alpha_deg, minimum=-89.0, maximum=89.0, unit="deg")
+    # Scales: the coefficients do not depend on them; outside this range the floats over- or underflow.
+    chord = require_real("--chord", args.chord, minimum=_SCALE[0], maximum=_SCALE[1], unit="m")
+    speed = require_real("--speed", args.speed, minimum=_SCALE[0], maximum=_SCALE[1], unit="m/s")
+    density = require_real("--density", args.density, minimum=_SCALE[0], maximum=_SCALE[1], unit="kg/m^3")
+    pitch_axis = require_real("--pitch-axis", args.pitch_axis, minimum=0.0, maximum=1.0, unit="chord")
+    chordwise = require_int("--chordwise", args.chordwise, minimum=4)
+    if args.spanwise is None:
+        spanwise, spanwise_note = default_num_spanwise(span_over_chord), f" (the default for s/c = {span_over_chord:g})"
+    else:
+        spanwise, spanwise_note = require_int("--spanwise", args.spanwise, minimum=4), ""
+    n = 2 * chordwise * spanwise
+    most = largest_panel_count()
+    if most // (2 * spanwise) >= 4:
+        advice = f"(at --spanwise {spanwise}, --chordwise <= {most // (2 * spanwise)})"
+    else:
+        advice = f"(at the least --chordwise 4, --spanwise <= {most // 8})"
+    require_memory(body_memory(n), f"--chordwise {chordwise} x --spanwise {spanwise}{spanwise_note}: a steady solve "
+                   f"of {n} body panels (2 x chordwise x spanwise)",
+                   f"a smaller --chordwise or --spanwise: 2 x chordwise x spanwise <= about {most} {advice}")
+    old = [] if args.out is None else _check_out_dir(args.out, STEADY_OUTPUTS, args.overwrite)
+
+    try:
+        return _solve_steady(args, span_over_chord, alpha_deg, chord, section, chordwise, spanwise, pitch_axis,
+                             speed, density, old)
+    except KeyboardInterrupt:
+        print("tbem: interrupted during the steady solve; no summary written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _solve_steady(args, span_over_chord, alpha_deg, chord, section, chordwise, spanwise, pitch_axis, speed,
+                  density, old) -> int:
     from tbem.geometry.wing import rectangular_wing
     from tbem.steady import SteadySolver
-    from tbem.validation import require_int, require_positive, require_real
 
-    span_over_chord = require_positive("--span-over-chord", args.span_over_chord)
-    alpha_deg = require_real("--alpha-deg", args.alpha_deg, minimum=-89.0, maximum=89.0, unit="deg")
-    chord = require_positive("--chord", args.chord, unit="m")
-    require_int("--chordwise", args.chordwise, minimum=4)
-    if args.spanwise is not None:
-        require_int("--spanwise", args.spanwise, minimum=4)
     wing = rectangular_wing(
-        span_over_chord * chord, chord, args.section, num_chordwise=args.chordwise,
-        num_spanwise=args.spanwise, spanwise_spacing=args.spanwise_spacing, pitch_axis=args.pitch_axis,
+        span_over_chord * chord, chord, section, num_chordwise=chordwise,
+        num_spanwise=spanwise, spanwise_spacing=args.spanwise_spacing, pitch_axis=pitch_axis,
     )
     _init_backend(args)
     t0 = time.perf_counter()
-    solver = SteadySolver(wing, speed=args.speed, density=args.density, backend=args.backend)
+    solver = SteadySolver(wing, speed=speed, density=density, backend=args.backend)
     result = solver.solve(np.radians(alpha_deg))
     seconds = time.perf_counter() - t0
     case = {
         "span_over_chord": span_over_chord, "alpha_deg": alpha_deg, "chord": chord, "section": wing.section.name,
         "chordwise": wing.num_chordwise, "spanwise": wing.num_spanwise, "spanwise_spacing": args.spanwise_spacing,
-        "pitch_axis": args.pitch_axis, "speed": solver.speed, "density": solver.density, "backend": args.backend,
+        "pitch_axis": pitch_axis, "speed": solver.speed, "density": solver.density, "backend": args.backend,
     }
     summary = {"tbem_version": __version__, "case": case, **result.coefficients(), "seconds": round(seconds, 3)}
-    written = []
+    written = {}
     if args.out is not None:
         from tbem.io.atomic import write_json
         from tbem.io.vtk import write_surface
 
+        _prepare_out_dir(args.out, old)
         meta = {"tbem_version": __version__, "case": json.dumps(case)}
-        written.append(write_surface(args.out / "body.vtp", result.surface.nodes,
-                                     {"mu": result.mu, "sigma": result.sigma, "Cp": result.cp}, meta))
-        written.append(write_json(args.out / "summary.json", summary))
+        written["body"] = write_surface(args.out / "body.vtp", result.surface.nodes,
+                                        {"mu": result.mu, "sigma": result.sigma, "Cp": result.cp}, meta)
+        written["summary"] = write_json(args.out / "summary.json", summary)
     if args.json:
-        print(json.dumps(summary))
+        print(json.dumps({**summary, "outputs": {k: str(v) for k, v in written.items()}}))
     else:
         print(f"tbem {__version__} steady: {wing.section.name}, s/c = {span_over_chord:g}, alpha = {alpha_deg:g} deg, "
               f"{result.mu.size} panels ({wing.num_chordwise} per side x {wing.num_spanwise} spanwise), {seconds:.2f} s")
         print(f"  CL     = {result.CL: .5f}   (pressure; Kutta-Joukowski {result.CL_kutta_joukowski: .5f})")
         print(f"  CDi    = {result.CDi: .6f}  (Trefftz plane; pressure-integrated {result.CD_pressure: .6f})")
-        print(f"  CM     = {result.CM: .5f}   (nose-up, about the pitch axis at {args.pitch_axis:g} c)")
-        for path in written:
+        print(f"  CM     = {result.CM: .5f}   (nose-up, about the pitch axis at {pitch_axis:g} c)")
+        for path in written.values():
             print(f"  wrote {path}")
     return EXIT_OK
 
 
+# ---- tbem run --------------------------------------------------------------------------------------
 def _add_run(sub) -> None:
     p = sub.add_parser(
         "run",
@@ -112,34 +232,85 @@ def _add_run(sub) -> None:
     )
     p.add_argument("case", nargs="?", type=Path, default=None, help="TOML case file (default: built-in case)")
     p.add_argument("--out", type=Path, default=Path("runs/default"), help="output folder (default runs/default)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="remove the outputs of an earlier run in --out (summary.json, history.nc, vtk/*.vtp, "
+                   "vtk/*.pvd) first; without it such a folder is refused")
     p.add_argument("--vtk-every", type=int, default=None,
                    help="VTK snapshot every N steps (default: 20 a period; 0 for none)")
     _add_backend_options(p)
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true", help="no progress")
+    p.add_argument("--json", action="store_true",
+                   help="print the summary (and the output paths) as one JSON object on stdout, nothing else")
     p.set_defaults(handler=_run_unsteady)
 
 
+def _require_run_memory(case) -> int:
+    """The memory estimate of a run of ``case`` [bytes]; InputError naming the case's mesh and step
+    keys, with what would fit, if it exceeds the memory available (before anything is allocated)."""
+    from tbem.resources import available_memory, largest_panel_count, require_memory, simulation_memory
+
+    nm = case.numerics
+    n, strips, steps = 2 * nm.chordwise * nm.spanwise, nm.spanwise, nm.steps_per_period * nm.periods
+    needed = simulation_memory(n, strips, steps)
+    avail = available_memory()
+    base, per_step = simulation_memory(n, strips, 0), simulation_memory(n, strips, 1) - simulation_memory(n, strips, 0)
+    most_steps = int((0.8 * avail - base) // per_step)
+    advice = f"2 x chordwise x spanwise <= about {largest_panel_count(avail)}"
+    if most_steps >= 1:
+        most_steps = int(float(f"{most_steps:.3g}"))  # 3 significant digits
+        advice = f"steps_per_period x periods <= about {most_steps} at this mesh, or fewer panels ({advice})"
+    else:
+        advice = f"fewer panels ({advice}, for the body matrices alone)"
+    require_memory(needed, f"[numerics] chordwise = {nm.chordwise}, spanwise = {nm.spanwise}, steps_per_period = "
+                   f"{nm.steps_per_period}, periods = {nm.periods}: a run of {n} body panels and {steps} steps",
+                   advice, available=avail)
+    return needed
+
+
+class _PlainProgress:
+    """Progress for logs (stdout not a terminal): one line to stderr every 10% of the steps."""
+
+    def __init__(self, stream=None) -> None:
+        self.stream = sys.stderr if stream is None else stream
+        self.t0 = time.perf_counter()
+        self.tenths = 0
+
+    def __call__(self, done: int, total: int) -> None:
+        tenths = (10 * done) // max(total, 1)
+        if tenths > self.tenths:
+            self.tenths = tenths
+            print(f"  step {done}/{total} ({100 * done // max(total, 1)}%), "
+                  f"{time.perf_counter() - self.t0:.1f} s elapsed", file=self.stream, flush=True)
+
+
 def _run_unsteady(args) -> int:
-    from tbem.config import default_case, load_case
-    from tbem.io.run_output import RunWriter
+    from tbem.io.run_output import RUN_OUTPUTS, RunWriter
     from tbem.results import summary as make_summary
     from tbem.unsteady import Simulation, SimulationDiverged
-    from tbem.validation import require_int
 
-    case = default_case() if args.case is None else load_case(args.case)
+    _check_backend_options(args)
+    if args.vtk_every is not None:
+        require_int("--vtk-every", args.vtk_every, minimum=0)
+    case = _load_case(args.case)
     nsp = case.numerics.steps_per_period
-    vtk_every = max(1, nsp // 20) if args.vtk_every is None else require_int("--vtk-every", args.vtk_every, minimum=0)
+    vtk_every = max(1, nsp // 20) if args.vtk_every is None else args.vtk_every
+    old = _check_out_dir(args.out, RUN_OUTPUTS, args.overwrite)
+    _require_run_memory(case)  # Simulation checks again, in its own terms
     _init_backend(args)
     sim = Simulation(case, backend=args.backend)
+    _prepare_out_dir(args.out, old)
     writer = RunWriter(args.out, vtk_every=vtk_every, num_steps=sim.num_steps, case=case.to_dict())
     sim.observers.append(writer)
+    info = sys.stderr if args.json else sys.stdout
     print(f"tbem {__version__} run: {case.wing.section}, s/c = {case.wing.span / case.wing.chord:g}, "
           f"h0/c = {case.heave.amplitude / case.wing.chord:g}, St = {case.strouhal:.4g}, k = {case.reduced_frequency:.4g}, "
           f"{sim.panels_body.num_panels} panels, {sim.num_steps} steps ({case.numerics.periods} periods), "
-          f"{case.numerics.wake} wake", flush=True)
+          f"{case.numerics.wake} wake", file=info, flush=True)
     try:
         if args.quiet:
             sim.run()
+        elif args.json or not sys.stdout.isatty():
+            sim.run(progress=_PlainProgress())
         else:
             from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
@@ -148,6 +319,9 @@ def _run_unsteady(args) -> int:
             with Progress(*columns, transient=True) as bar:
                 task = bar.add_task("steps", total=sim.num_steps)
                 sim.run(progress=lambda done, total: bar.update(task, completed=done))
+    except KeyboardInterrupt:
+        print(f"tbem: interrupted at step {sim.n} of {sim.num_steps}; no summary written", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except SimulationDiverged as exc:
         print(f"tbem: run diverged: {exc}", file=sys.stderr)
         print(f"tbem: no summary was written; the partial VTK snapshots in {args.out} are not a result",
@@ -155,6 +329,9 @@ def _run_unsteady(args) -> int:
         return EXIT_FAILED
     summary = make_summary(sim)
     paths = writer.finish(sim, summary)
+    if args.json:
+        print(json.dumps({**summary, "outputs": {k: str(v) for k, v in paths.items()}}))
+        return EXIT_OK
     per = summary["periodicity_error"]
     print(f"  C_T = {summary['C_T']:.4f} (swept area s*2h0)   C_P = {summary['C_P']:.4f}   eta = {summary['eta']:.4f}"
           f"   C_T,chord = {summary['C_T_chord']:.4f}")
@@ -175,6 +352,78 @@ def _run_unsteady(args) -> int:
     return EXIT_OK
 
 
+# ---- tbem check ------------------------------------------------------------------------------------
+def _add_check(sub) -> None:
+    p = sub.add_parser(
+        "check",
+        help="validate a case without running it: the resolved case and its derived numbers",
+        description="Read and check CASE (default: the built-in case) as `tbem run` would, and print it with every "
+        "default filled in, its frequency, Strouhal and reduced frequencies, time step, mesh and wake sizes and the "
+        "memory estimate of the run. Exit 0 if `tbem run` would start, 2 (with the error) if not.",
+    )
+    p.add_argument("case", nargs="?", type=Path, default=None, help="TOML case file (default: built-in case)")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of TOML-like lines")
+    p.set_defaults(handler=_run_check)
+
+
+def _toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value)  # a TOML basic string
+    if isinstance(value, float):
+        return repr(value) if np.isfinite(value) else ("nan" if np.isnan(value) else ("inf" if value > 0 else "-inf"))
+    return show(value)
+
+
+def _run_check(args) -> int:
+    from tbem.heave import heave_from_case
+    from tbem.pitch_laws import PITCH_LAWS
+    from tbem.resources import available_memory
+
+    case = _load_case(args.case)
+    nm = case.numerics
+    steps = nm.steps_per_period * nm.periods
+    dt = 1.0 / (case.frequency * nm.steps_per_period)
+    body_panels = 2 * nm.chordwise * nm.spanwise
+    # The checks `tbem run` makes before it allocates: memory, the heave series, the pitch law.
+    memory = _require_run_memory(case)
+    heave = heave_from_case(case, steps * dt, dt)
+    PITCH_LAWS[case.pitch.law].from_case(case, heave)
+    derived = {
+        "frequency_Hz": case.frequency, "strouhal": case.strouhal, "reduced_frequency": case.reduced_frequency,
+        "dt_s": dt, "steps": steps, "core_radius_m": case.core_radius, "body_panels": body_panels,
+        "wake_panels_end": steps * nm.spanwise, "memory_MiB": round(memory / 2**20, 1),
+        "memory_available_MiB": round(available_memory() / 2**20, 1),
+    }
+    source = "built-in default case" if args.case is None else str(args.case)
+    if args.json:
+        print(json.dumps({"tbem_version": __version__, "source": source, "case": case.to_dict(), **derived}))
+        return EXIT_OK
+    print(f"# tbem {__version__} check: {source} is valid; resolved case (defaults filled in):")
+    for section, values in case.to_dict().items():
+        print(f"\n[{section}]")
+        for key, value in values.items():
+            print(f"{key} = {_toml_value(value)}")
+    print("\n# derived:")
+    rows = [
+        ("frequency f", f"{case.frequency:.6g} Hz"),
+        ("Strouhal St = f 2 h0 / U", f"{case.strouhal:.6g}"),
+        ("reduced frequency k = omega c / (2 U)", f"{case.reduced_frequency:.6g}"),
+        ("time step dt", f"{dt:.6g} s ({nm.steps_per_period} steps per period)"),
+        ("steps", f"{steps} ({nm.periods} periods)"),
+        ("vortex core radius r_c", f"{case.core_radius:.6g} m"),
+        ("body panels", f"{body_panels} (2 x {nm.chordwise} chordwise x {nm.spanwise} spanwise)"),
+        ("wake panels at the end", f"{steps * nm.spanwise} ({steps} steps x {nm.spanwise} spanwise)"),
+        ("memory estimate", f"{memory / 2**20:.1f} MiB (of {available_memory() / 2**20:.0f} MiB available)"),
+    ]
+    width = max(len(label) for label, _ in rows)
+    for label, value in rows:
+        print(f"#   {label:<{width}} = {value}")
+    return EXIT_OK
+
+
+# ---- entry point -----------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (subcommands registered here)."""
     parser = argparse.ArgumentParser(prog="tbem", description="Unsteady BEM for flapping-wing propulsors.")
@@ -182,21 +431,36 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     _add_steady(sub)
     _add_run(sub)
+    _add_check(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the CLI and return its exit status."""
+    """Run the CLI and return its exit status (0, 1, 2 or 130; see the module docstring)."""
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse exits 2 on usage errors, 0 on --help
-        return int(exc.code or 0)
+        return exc.code if isinstance(exc.code, int) else (EXIT_OK if exc.code is None else EXIT_USAGE)
     try:
         return args.handler(args)
     except InputError as exc:
         print(f"tbem: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("tbem: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except OSError as exc:  # an output that could not be written (disk full, folder removed, ...)
+        if os.environ.get("TBEM_TRACEBACK"):
+            raise
+        print(f"tbem: error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    except Exception as exc:  # a bug: say what happened, in one line
+        if os.environ.get("TBEM_TRACEBACK"):
+            raise
+        print(f"tbem: internal error: {type(exc).__name__}: {exc} (a bug; TBEM_TRACEBACK=1 shows where)",
+              file=sys.stderr)
+        return EXIT_FAILED
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -261,22 +261,56 @@ class Case:
         return cls(**parts)
 
 
-def load_case(path: str | Path) -> Case:
-    """Read and validate a TOML case file."""
-    path = Path(path)
+def _read_text(path: Path, what: str) -> str:
+    """The UTF-8 text of a user's input file; every way it can fail is an InputError naming it."""
     try:
-        with path.open("rb") as fh:
-            data = tomllib.load(fh)
+        data = path.read_bytes()
     except FileNotFoundError:
-        raise InputError(f"case file {str(path)!r} does not exist") from None
+        raise InputError(f"{what} {str(path)!r} does not exist") from None
+    except IsADirectoryError:
+        raise InputError(f"{what} {str(path)!r} is a folder, not a file") from None
+    except PermissionError:
+        raise InputError(f"{what} {str(path)!r} cannot be read: permission denied") from None
+    except OSError as exc:
+        raise InputError(f"{what} {str(path)!r} cannot be read: {exc.strerror or exc}") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{what} {str(path)!r} is not UTF-8 text (byte {exc.start} is 0x{data[exc.start]:02x}): "
+                         "is it a binary file?") from None
+
+
+def read_case_file(path: str | Path) -> dict:
+    """The tables of a TOML case file, unvalidated, with a relative ``[heave] series`` resolved
+    against the case file's folder; ``{}`` for an empty file (or one of comments only)."""
+    path = Path(path)
+    text = _read_text(path, "case file")
+    if "\x00" in text:
+        raise InputError(f"case file {str(path)!r} is not valid TOML: it contains NUL bytes (is it a binary file?)")
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"case file {str(path)!r} is not valid TOML: {exc}") from None
     heave = data.get("heave")
     if isinstance(heave, dict) and isinstance(heave.get("series"), str):
         series = Path(heave["series"])
         if not series.is_absolute():
-            data = {**data, "heave": {**heave, "series": str((path.parent / series).resolve())}}
-    return Case.from_dict(data)
+            series = (path.parent / series).resolve()
+        if series.exists():
+            _read_text(series, "heave series")  # a folder or a binary file fails here, named
+        data = {**data, "heave": {**heave, "series": str(series)}}
+    return data
+
+
+def load_case(path: str | Path) -> Case:
+    """Read and validate a TOML case file.
+
+    Raises
+    ------
+    InputError
+        If the file is missing, a folder, unreadable, not UTF-8, not TOML, or any value is invalid.
+    """
+    return Case.from_dict(read_case_file(path))
 
 
 def default_case() -> Case:

@@ -4,6 +4,9 @@ Each writer produces a temporary file in the destination folder and renames it o
 with :func:`os.replace` (atomic on POSIX and Windows for paths on one file system). An
 interrupted run therefore leaves either the previous complete file or none, plus at most a
 ``*.tmp-*`` leftover that no reader opens.
+
+The files get the permissions any new file of the process gets (``0o666`` less the umask, e.g.
+0644), not the private 0600 of :func:`tempfile.mkstemp`.
 """
 
 from __future__ import annotations
@@ -15,11 +18,26 @@ import tempfile
 from pathlib import Path
 
 
+def current_umask() -> int:
+    """The process umask, read without changing it where the OS allows (Linux /proc)."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    old = os.umask(0o022)  # elsewhere: set and restore at once
+    os.umask(old)
+    return old
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike):
     """Yield a temporary path next to ``path`` (same suffix); rename it onto ``path`` on success.
 
-    The temporary file is removed if the body raises.
+    The temporary file is removed if the body raises. The file ends up with mode
+    ``0o666 & ~umask``, as if the body had created ``path`` itself.
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -27,6 +45,7 @@ def atomic_path(path: str | os.PathLike):
     os.close(fd)
     try:
         yield Path(tmp)
+        os.chmod(tmp, 0o666 & ~current_umask())
         os.replace(tmp, target)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

@@ -10,7 +10,9 @@ Layout of the output folder::
     vtk/*.vtp       the snapshots those series list
 
 A run that stops early never leaves a summary: an old ``summary.json`` is removed when a new run
-starts in the same folder, and the new one is written only after the last step.
+starts in the same folder, and the new one is written only after the last step. The files a run
+owns are :data:`RUN_OUTPUTS`; :func:`existing_outputs` finds those of an earlier run (the CLI
+refuses to mix runs in one folder unless told to remove them first, ``--overwrite``).
 """
 
 from __future__ import annotations
@@ -22,6 +24,29 @@ from xml.sax.saxutils import quoteattr
 from tbem._version import __version__
 from tbem.io.atomic import atomic_path, write_json, write_text
 from tbem.io.vtk import write_surface
+
+
+#: The files a flapping run owns: names in the output folder, and patterns in its ``vtk/``.
+RUN_OUTPUTS = (("summary.json", "history.nc"), ("*.vtp", "*.pvd"))
+#: The files ``tbem steady --out`` owns.
+STEADY_OUTPUTS = (("body.vtp", "summary.json"), ())
+
+
+def existing_outputs(out_dir, owned=RUN_OUTPUTS) -> list[Path]:
+    """The files of ``owned`` (names, vtk/ patterns) that exist in ``out_dir`` now; nothing else."""
+    out_dir = Path(out_dir)
+    names, patterns = owned
+    found = [out_dir / name for name in names if (out_dir / name).is_file()]
+    vtk = out_dir / "vtk"
+    if vtk.is_dir():
+        found += sorted(p for pattern in patterns for p in vtk.glob(pattern) if p.is_file())
+    return found
+
+
+def remove_outputs(paths) -> None:
+    """Remove the given files (as found by :func:`existing_outputs`); folders are left in place."""
+    for path in paths:
+        Path(path).unlink(missing_ok=True)
 
 
 def pvd_text(entries: list[tuple[float, str]] | list[tuple[float, str, int]]) -> str:

@@ -1,0 +1,374 @@
+"""The command line's front door: every bad input ends in one clear line and exit 2 (never a
+traceback), interrupted and failed runs say so, and the outputs are honest (permissions, no
+stale files from an earlier run, JSON on stdout only)."""
+
+import argparse
+import json
+import math
+import os
+import stat
+
+import pytest
+
+import tbem.geometry.wing
+import tbem.resources
+import tbem.steady
+import tbem.unsteady
+from tbem import __version__
+from tbem.cli import build_parser, main
+from tbem.config import load_case
+from tbem.kernels import BACKENDS
+from tbem.validation import InputError
+
+TINY = "[numerics]\nchordwise = 5\nspanwise = 6\nsteps_per_period = 16\nperiods = 1\n"
+STEADY = ["steady", "--chordwise", "5", "--spanwise", "6"]
+GIB = 2**30
+
+
+@pytest.fixture
+def tiny(tmp_path):
+    path = tmp_path / "tiny.toml"
+    path.write_text(TINY)
+    return path
+
+
+@pytest.fixture
+def no_build(monkeypatch):
+    """Fail the test if the CLI builds a wing (checks must come first)."""
+    def refuse(*args, **kwargs):
+        raise AssertionError("the wing was built before the options were checked")
+
+    monkeypatch.setattr(tbem.geometry.wing, "rectangular_wing", refuse)
+
+
+@pytest.fixture
+def memory_8gib(monkeypatch):
+    """8 GiB available, whatever the machine: the size checks are deterministic and nothing big is allocated."""
+    monkeypatch.setattr(tbem.resources, "available_memory", lambda: 8 * GIB)
+
+
+def _error(capsys) -> str:
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    lines = [line for line in err.splitlines() if line.startswith("tbem:")]
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+# 1 ------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("value", ["0", "-2"])
+@pytest.mark.parametrize("command", [["run", "missing.toml"], ["steady"]])
+def test_threads_below_one_is_refused_first(command, value, capsys, no_build):
+    assert main([*command, "--threads", value]) == 2
+    assert _error(capsys) == f"tbem: error: --threads = {value} is invalid: allowed range is [1, inf) (integer)"
+
+
+# 2 ------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("command", ["run", "steady"])
+def test_out_that_is_a_file_or_under_a_file(command, tmp_path, tiny, capsys, monkeypatch):
+    monkeypatch.setattr(tbem.steady.SteadySolver, "solve", lambda *a: pytest.fail("solved before --out was checked"))
+    monkeypatch.setattr(tbem.unsteady.Simulation, "run", lambda *a, **k: pytest.fail("ran before --out was checked"))
+    a_file = tmp_path / "a_file"
+    a_file.write_text("keep")
+    args = ["run", str(tiny)] if command == "run" else STEADY
+    assert main([*args, "--out", str(a_file)]) == 2
+    assert _error(capsys) == f"tbem: error: --out = {str(a_file)!r} is invalid: it is an existing file, not a folder"
+    below = a_file / "sub" / "dir"
+    assert main([*args, "--out", str(below)]) == 2
+    err = _error(capsys)
+    assert f"--out = {str(below)!r} cannot be created" in err and str(a_file) in err and "is a file" in err
+    assert a_file.read_text() == "keep"
+
+
+# 3 ------------------------------------------------------------------------------------------------
+def test_case_path_that_is_a_folder_or_binary(tmp_path, capsys):
+    assert main(["run", str(tmp_path)]) == 2
+    assert _error(capsys) == f"tbem: error: case file {str(tmp_path)!r} is a folder, not a file"
+    binary = tmp_path / "image.toml"
+    binary.write_bytes(b"\x89PNG\r\n\x1a\n\x00\x00\xff\xfe")
+    assert main(["run", str(binary)]) == 2
+    assert "is not UTF-8 text" in _error(capsys)
+    nul = tmp_path / "nul.toml"
+    nul.write_bytes(b"[wing]\x00\x00")
+    assert main(["check", str(nul)]) == 2
+    assert "NUL" in _error(capsys)
+
+
+def test_load_case_turns_every_read_failure_into_input_error(tmp_path, monkeypatch):
+    with pytest.raises(InputError, match="is a folder"):
+        load_case(tmp_path)
+    case = tmp_path / "case.toml"
+    case.write_bytes(b"\xff\xfe[wing]")
+    with pytest.raises(InputError, match="not UTF-8"):
+        load_case(case)
+    case.write_text(TINY)
+
+    def denied(self):
+        raise PermissionError(13, "Permission denied", str(self))
+
+    monkeypatch.setattr(type(case), "read_bytes", denied)  # root reads anything: simulate it
+    with pytest.raises(InputError, match="permission denied"):
+        load_case(case)
+
+
+def test_heave_series_that_is_a_folder(tmp_path, capsys):
+    (tmp_path / "series.csv").mkdir()
+    case = tmp_path / "case.toml"
+    case.write_text('[heave]\nseries = "series.csv"\nperiod = 1.0\n')
+    assert main(["check", str(case)]) == 2
+    assert "heave series" in _error(capsys)
+
+
+# 4 ------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("text,name,value", [('[pitch]\nlaw = ["harmonic"]\n', "pitch.law", "['harmonic']"),
+                                             ("[heave]\nseries = 5\nperiod = 1.0\n", "heave.series", "5")])
+def test_values_of_the_wrong_type(text, name, value, tmp_path, capsys):
+    case = tmp_path / "case.toml"
+    case.write_text(text)
+    for argv in (["run", str(case), "--out", str(tmp_path / "o")], ["check", str(case)]):
+        assert main(argv) == 2
+        assert f"{name} = {value} is invalid: expected a string" in _error(capsys)
+    assert not (tmp_path / "o").exists()
+
+
+# 5 ------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("args,panels", [(["--chordwise", "5000"], 2 * 5000 * 30),
+                                         (["--spanwise", "100000"], 2 * 40 * 100000)])
+def test_absurd_steady_mesh_is_refused_before_the_wing_is_built(args, panels, capsys, no_build, memory_8gib):
+    assert main(["steady", *args]) == 2
+    err = _error(capsys)
+    assert f"{args[0]} {args[1]}" in err and f"{panels} body panels" in err and "GiB of memory" in err
+    assert "8 GiB is available" in err and "2 x chordwise x spanwise <= about" in err
+
+
+def test_absurd_step_count_fails_fast_with_the_estimate(tmp_path, capsys, memory_8gib, monkeypatch):
+    case = tmp_path / "huge.toml"
+    case.write_text(TINY.replace("steps_per_period = 16", "steps_per_period = 100000000"))
+    out = tmp_path / "out"
+    assert main(["run", str(case), "--out", str(out)]) == 2
+    err = _error(capsys)
+    assert "steps_per_period = 100000000" in err and "100000000 steps needs about" in err
+    assert "steps_per_period x periods <= about" in err
+    assert not out.exists()
+    assert main(["check", str(case)]) == 2
+    assert "100000000 steps needs about" in _error(capsys)
+    # The Simulation's own estimate (its constructor raises InputError) is caught the same way.
+    monkeypatch.setattr("tbem.cli._require_run_memory", lambda case: 0)
+    assert main(["run", str(case), "--out", str(out)]) == 2
+    assert "100000000 steps needs about" in _error(capsys)
+    assert not out.exists()
+
+
+# 6 ------------------------------------------------------------------------------------------------
+def _interrupt_at(monkeypatch, n):
+    step = tbem.unsteady.Simulation.step
+
+    def interrupted(self):
+        if self.n == n:
+            raise KeyboardInterrupt
+        return step(self)
+
+    monkeypatch.setattr(tbem.unsteady.Simulation, "step", interrupted)
+
+
+def test_ctrl_c_during_run(tiny, tmp_path, capsys, monkeypatch):
+    _interrupt_at(monkeypatch, 3)
+    out = tmp_path / "out"
+    assert main(["run", str(tiny), "--out", str(out), "--quiet"]) == 130
+    assert _error(capsys) == "tbem: interrupted at step 3 of 16; no summary written"
+    assert not (out / "summary.json").exists()
+
+
+def test_ctrl_c_during_steady(capsys, monkeypatch):
+    def interrupted(self, alpha):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(tbem.steady.SteadySolver, "solve", interrupted)
+    assert main(STEADY) == 130
+    assert _error(capsys) == "tbem: interrupted during the steady solve; no summary written"
+
+
+def test_unexpected_errors_are_one_line_not_a_traceback(capsys, monkeypatch):
+    def broken(self, alpha):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(tbem.steady.SteadySolver, "solve", broken)
+    monkeypatch.delenv("TBEM_TRACEBACK", raising=False)
+    assert main(STEADY) == 1
+    assert _error(capsys).startswith("tbem: internal error: RuntimeError: boom")
+
+
+# 7 ------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("option,value,message", [
+    ("--speed", "0", "--speed = 0.0 is invalid: allowed range is [1e-06, 1e+06] [m/s]"),
+    ("--speed", "1e300", "--speed = 1e+300 is invalid: allowed range is [1e-06, 1e+06] [m/s]"),
+    ("--density", "-1", "--density = -1.0 is invalid: allowed range is [1e-06, 1e+06] [kg/m^3]"),
+    ("--chord", "1e-300", "--chord = 1e-300 is invalid: allowed range is [1e-06, 1e+06] [m]"),
+    ("--span-over-chord", "0.1", "--span-over-chord = 0.1 is invalid: allowed range is [0.12, 1e+06] [-] "
+                                 "(the rounded tips of NACA0012 need s/c >= its thickness t/c = 0.12)"),
+    ("--span-over-chord", "inf", "--span-over-chord = inf is invalid: it must be finite"),
+    ("--pitch-axis", "1.5", "--pitch-axis = 1.5 is invalid: allowed range is [0, 1] [chord]"),
+    ("--pitch-axis", "nan", "--pitch-axis = nan is invalid: it must be finite; allowed range is [0, 1] [chord]"),
+    ("--section", "NACA23012", "--section = 'NACA23012' is not a NACA 4-digit code"),
+    ("--section", "0000", "--section = '0000' has zero thickness"),
+])
+def test_steady_options_are_named_as_typed(option, value, message, capsys, no_build):
+    assert main([*STEADY, option, value]) == 2
+    assert _error(capsys).startswith(f"tbem: error: {message}")
+
+
+# 8 ------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("umask,mode", [(0o022, 0o644), (0o027, 0o640)])
+def test_outputs_honour_the_umask(umask, mode, tiny, tmp_path, capsys):
+    old = os.umask(umask)
+    try:
+        assert main(["run", str(tiny), "--out", str(tmp_path / "run"), "--quiet", "--vtk-every", "8"]) == 0
+        assert main([*STEADY, "--out", str(tmp_path / "steady")]) == 0
+    finally:
+        os.umask(old)
+    for name in ["run/summary.json", "run/history.nc", "run/vtk/run.pvd", "run/vtk/body_000008.vtp",
+                 "steady/body.vtp", "steady/summary.json"]:
+        path = tmp_path / name
+        assert stat.S_IMODE(path.stat().st_mode) == mode, path
+
+
+# 9 ------------------------------------------------------------------------------------------------
+def test_run_refuses_an_old_run_folder_unless_overwrite(tiny, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["run", str(tiny), "--out", str(out), "--quiet", "--vtk-every", "4"]) == 0
+    assert (out / "vtk" / "run.pvd").exists() and (out / "vtk" / "body_000004.vtp").exists()
+    before = json.loads((out / "summary.json").read_text())
+    (out / "notes.txt").write_text("mine")
+    (out / "vtk" / "camera.pvsm").write_text("mine")
+    capsys.readouterr()
+    assert main(["run", str(tiny), "--out", str(out), "--quiet"]) == 2
+    err = _error(capsys)
+    assert f"--out = {str(out)!r} already holds the outputs of an earlier run" in err and "--overwrite" in err
+    assert json.loads((out / "summary.json").read_text()) == before  # untouched
+    # With --overwrite and no snapshots this time, no stale series or snapshot survives beside the summary.
+    assert main(["run", str(tiny), "--out", str(out), "--quiet", "--overwrite", "--vtk-every", "0"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["history.nc", "notes.txt", "summary.json", "vtk"]
+    assert sorted(p.name for p in (out / "vtk").iterdir()) == ["camera.pvsm"]
+    assert (out / "notes.txt").read_text() == "mine"
+    # History files and summaries alone also count as an earlier run's.
+    (out / "vtk" / "camera.pvsm").unlink()
+    (out / "summary.json").unlink()
+    assert main(["run", str(tiny), "--out", str(out), "--quiet"]) == 2
+    assert "history.nc" in _error(capsys)
+
+
+def test_steady_refuses_an_old_output_folder_unless_overwrite(tmp_path, capsys):
+    out = tmp_path / "steady"
+    assert main([*STEADY, "--out", str(out)]) == 0
+    (out / "notes.txt").write_text("mine")
+    assert main([*STEADY, "--out", str(out)]) == 2
+    assert "body.vtp, summary.json" in _error(capsys)
+    assert main([*STEADY, "--out", str(out), "--overwrite", "--alpha-deg", "3"]) == 0
+    assert json.loads((out / "summary.json").read_text())["case"]["alpha_deg"] == 3.0
+    assert sorted(p.name for p in out.iterdir()) == ["body.vtp", "notes.txt", "summary.json"]
+
+
+# 10 -----------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("text", ["", "# nothing but a comment\n\n"])
+def test_empty_case_file_is_noted(text, tmp_path, capsys, monkeypatch):
+    case = tmp_path / "empty.toml"
+    case.write_text(text)
+    note = f"tbem: note: case file {case} is empty: running the built-in default case"
+    assert main(["check", str(case)]) == 0
+    captured = capsys.readouterr()
+    assert note in captured.err and "chordwise = 20" in captured.out
+    _interrupt_at(monkeypatch, 0)  # the default case, stopped before its first step
+    assert main(["run", str(case), "--out", str(tmp_path / "o"), "--quiet"]) == 130
+    captured = capsys.readouterr()
+    assert note in captured.err and "640 panels, 120 steps" in captured.out
+
+
+# 11 -----------------------------------------------------------------------------------------------
+def test_plain_progress_when_stdout_is_not_a_terminal(tiny, tmp_path, capsys):
+    assert main(["run", str(tiny), "--out", str(tmp_path / "a"), "--vtk-every", "0"]) == 0
+    captured = capsys.readouterr()
+    lines = [line for line in captured.err.splitlines() if line.startswith("  step ")]
+    assert len(lines) == 10 and lines[-1].startswith("  step 16/16 (100%), ") and lines[-1].endswith(" s elapsed")
+    assert lines[0].startswith("  step 2/16 (12%), ")
+    assert "  step " not in captured.out
+    assert main(["run", str(tiny), "--out", str(tmp_path / "b"), "--vtk-every", "0", "--quiet"]) == 0
+    assert "  step " not in capsys.readouterr().err
+
+
+# 12 -----------------------------------------------------------------------------------------------
+def test_run_json_is_the_only_thing_on_stdout(tiny, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["run", str(tiny), "--out", str(out), "--json", "--vtk-every", "8"]) == 0
+    captured = capsys.readouterr()
+    data = json.loads(captured.out)
+    assert captured.out.count("\n") == 1
+    for key in ("C_T", "eta", "tbem_version", "case", "outputs"):
+        assert key in data
+    assert data["tbem_version"] == __version__ and data["case"]["numerics"]["chordwise"] == 5
+    assert data["outputs"]["summary"] == str(out / "summary.json")
+    assert data["outputs"]["history"] == str(out / "history.nc")
+    assert json.loads((out / "summary.json").read_text())["C_T"] == data["C_T"]
+    steady = ["steady", "--chordwise", "5", "--spanwise", "6", "--json", "--out", str(tmp_path / "s")]
+    assert main(steady) == 0
+    assert json.loads(capsys.readouterr().out)["outputs"]["body"] == str(tmp_path / "s" / "body.vtp")
+
+
+# 13 -----------------------------------------------------------------------------------------------
+def test_check_prints_the_resolved_case_and_derived_numbers(tiny, capsys):
+    assert main(["check", str(tiny)]) == 0
+    text = capsys.readouterr().out
+    for line in ("[wing]", "span = 4.0", 'section = "NACA0012"', "[pitch]", 'law = "harmonic"', "amplitude_deg = 30.0",
+                 "[numerics]", "chordwise = 5", "steps_per_period = 16", 'wake = "free"'):
+        assert line in text.splitlines(), line
+    for words in ("frequency f", "0.15 Hz", "Strouhal", "reduced frequency k", "0.471239", "time step dt",
+                  "0.416667 s", "body panels", "= 60 ", "wake panels at the end", "= 96 ", "MiB"):
+        assert words in text, words
+
+
+def test_check_json_and_default(tiny, capsys):
+    assert main(["check", str(tiny), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["case"]["numerics"]["chordwise"] == 5 and data["case"]["heave"]["strouhal"] == 0.3
+    assert data["body_panels"] == 60 and data["steps"] == 16 and data["wake_panels_end"] == 96
+    assert data["frequency_Hz"] == pytest.approx(0.15) and data["dt_s"] == pytest.approx(1 / (0.15 * 16))
+    assert data["reduced_frequency"] == pytest.approx(0.15 * math.pi) and data["strouhal"] == pytest.approx(0.3)
+    expected = tbem.resources.simulation_memory(60, 6, 16) / 2**20
+    assert data["memory_MiB"] == pytest.approx(expected, abs=0.06)
+    assert main(["check", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["source"] == "built-in default case" and data["body_panels"] == 640 and data["steps"] == 120
+
+
+def test_check_bad_case_exits_2(tmp_path, capsys):
+    case = tmp_path / "bad.toml"
+    case.write_text("[heave]\nstrouhal = -0.3\n")
+    assert main(["check", str(case), "--json"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and "heave.strouhal = -0.3 is invalid" in captured.err
+
+
+# 14 -----------------------------------------------------------------------------------------------
+def test_backend_choices_come_from_the_registry(capsys):
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    for command in ("steady", "run"):
+        action = next(a for a in sub.choices[command]._actions if a.dest == "backend")
+        assert list(action.choices) == list(BACKENDS) and action.default == BACKENDS[0]
+    assert main(["steady", "--backend", "fortran"]) == 2
+    err = capsys.readouterr().err
+    assert "invalid choice: 'fortran'" in err and all(repr(name) in err for name in BACKENDS)
+
+
+# existing behaviour -------------------------------------------------------------------------------
+def test_diverged_run_exits_1_with_the_message(tiny, tmp_path, capsys, monkeypatch):
+    step = tbem.unsteady.Simulation.step
+
+    def diverging(self):
+        if self.n == 2:
+            raise tbem.unsteady.SimulationDiverged("step 2 (t = 0.8 s): wake nodes are not finite after convection")
+        return step(self)
+
+    monkeypatch.setattr(tbem.unsteady.Simulation, "step", diverging)
+    assert main(["run", str(tiny), "--out", str(tmp_path / "o"), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "tbem: run diverged: step 2 (t = 0.8 s)" in err and "no summary was written" in err
+    assert not (tmp_path / "o" / "summary.json").exists()
