@@ -107,7 +107,7 @@ def _add_steady(sub) -> None:
     p = sub.add_parser(
         "steady",
         help="steady lift, induced drag and moment of a rectangular wing at incidence",
-        description="Steady Morino solution of a closed rectangular wing with a flat wake (METHOD.md §4). "
+        description="Steady Morino solution of a closed rectangular wing with a flat wake (docs/method.md §4). "
         "Coefficients use the planform area s*c; the moment is nose-up about the pitch axis.",
     )
     p.add_argument("--span-over-chord", type=float, default=4.0, help="aspect ratio s/c (default 4)")
@@ -227,7 +227,7 @@ def _add_run(sub) -> None:
     p = sub.add_parser(
         "run",
         help="unsteady free-wake run of a heaving and pitching wing",
-        description="Time-stepping BEM of a flapping wing (METHOD.md §4-§6). Without CASE, runs the built-in "
+        description="Time-stepping BEM of a flapping wing (docs/method.md §4-§6). Without CASE, runs the built-in "
         "default: s/c = 4, h0 = c, St = 0.3, harmonic pitch 30 deg leading heave by 90 deg.",
     )
     p.add_argument("case", nargs="?", type=Path, default=None, help="TOML case file (default: built-in case)")
@@ -423,6 +423,84 @@ def _run_check(args) -> int:
     return EXIT_OK
 
 
+# ---- tbem converge ---------------------------------------------------------------------------------
+CONVERGE_OUTPUTS = (("convergence.json",), ())  # (names, vtk/ patterns) as in tbem.io.run_output
+
+
+def _add_converge(sub) -> None:
+    p = sub.add_parser(
+        "converge",
+        help="error bars on C_T, C_P and eta: the case on ladders of three time steps and meshes",
+        description="Run CASE (default: the built-in case) at three time steps and three meshes refined by 2 (by "
+        "default the case is the finest level and the ladders coarsen it, so the extra cost is under the case's own), "
+        "and print for C_T, C_P and eta the values, the observed order, the Richardson-extrapolated value and an "
+        "error estimate (docs/method.md §12).",
+    )
+    p.add_argument("case", nargs="?", type=Path, default=None, help="TOML case file (default: built-in case)")
+    p.add_argument("--knob", choices=["time", "mesh", "both"], default="both", help="which ladders (default both)")
+    p.add_argument("--refine", action="store_true", help="refine the case twice instead of coarsening it")
+    p.add_argument("--out", type=Path, default=None, help="folder for convergence.json")
+    p.add_argument("--overwrite", action="store_true", help="replace an earlier convergence.json in --out")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    _add_backend_options(p)
+    p.set_defaults(handler=_run_converge)
+
+
+def _run_converge(args) -> int:
+    from tbem.convergence import FIGURES, KNOBS, converge, ladder_cases
+
+    _check_backend_options(args)
+    case = _load_case(args.case)
+    knobs = KNOBS if args.knob == "both" else (args.knob,)
+    for knob in knobs:  # every case of every ladder is checked before anything runs
+        for c in ladder_cases(case, knob, args.refine):
+            _require_run_memory(c)
+    old = _check_out_dir(args.out, CONVERGE_OUTPUTS, args.overwrite) if args.out is not None else []
+    _init_backend(args)
+
+    def progress(knob, level, c):
+        nm = c.numerics
+        print(f"  {knob} ladder, level {level + 1}/3: chordwise {nm.chordwise}, spanwise {nm.spanwise}, "
+              f"{nm.steps_per_period} steps a period", file=sys.stderr, flush=True)
+
+    def run(c):
+        from tbem.results import summary
+        from tbem.unsteady import Simulation
+
+        sim = Simulation(c, backend=args.backend)
+        sim.run()
+        return summary(sim)
+
+    result = converge(case, knobs=knobs, refine=args.refine, run=run, progress=progress)
+    record = {"tbem_version": __version__, "case": case.to_dict(), **result}
+    if args.out is not None:
+        from tbem.io.atomic import write_json
+
+        _prepare_out_dir(args.out, old)
+        record["outputs"] = {"convergence": str(write_json(args.out / "convergence.json", record))}
+    if args.json:
+        print(json.dumps(record))
+        return EXIT_OK
+    print(f"tbem {__version__} converge: ladders of 3 by a factor {result['ratio']} ({result['direction']} the case)")
+    for knob in knobs:
+        ladder = result["ladders"][knob]
+        levels = ", ".join(f"{n['chordwise']}x{n['spanwise']}/{n['steps_per_period']}" for n in ladder["numerics"])
+        print(f"  {knob} ladder (chordwise x spanwise / steps a period: {levels}):")
+        for f in FIGURES:
+            e = ladder["figures"][f]
+            values = " -> ".join(f"{v:.5g}" for v in e["values"])
+            if e["order"] is None:
+                tail = "not monotone: no order; error <= largest change"
+            else:
+                tail = f"order {e['order']:.2f}, extrapolated {e['extrapolated']:.5g}"
+            print(f"    {f:<4} {values}   {tail}; error {e['error']:.2g} ({100 * e['relative_error']:.2f}%)")
+    print("  error estimate of the finest run (sum over the ladders): " + ", ".join(
+        f"{f} {100 * result['figures'][f]['relative_error_estimate']:.2f}%" for f in FIGURES))
+    if args.out is not None:
+        print(f"  wrote {record['outputs']['convergence']}")
+    return EXIT_OK
+
+
 # ---- entry point -----------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (subcommands registered here)."""
@@ -432,6 +510,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_steady(sub)
     _add_run(sub)
     _add_check(sub)
+    _add_converge(sub)
     return parser
 
 

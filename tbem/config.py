@@ -1,4 +1,4 @@
-"""Cases: validated, frozen configuration loaded from TOML files (METHOD.md §1, §11).
+"""Cases: validated, frozen configuration loaded from TOML files (docs/method.md §1, §13).
 
 A case file has the sections ``[wing]``, ``[flow]``, ``[heave]``, ``[pitch]`` and
 ``[numerics]``; every key is checked, an unknown key or section is an error that names it and
@@ -174,7 +174,9 @@ class PitchConfig:
 @dataclass(frozen=True)
 class NumericsConfig:
     """Discretisation: panels per side, spanwise panels, steps per period, periods, wake model,
-    vortex core radius r_c [m] (None: 0.05 chord), Kutta-strip length factor epsilon."""
+    vortex core radius r_c [m] (None: 0.05 chord), and the wake resolution R: near the trailing
+    edge the wake's linear strength is resolved by constant sub-rows no longer than 1/R of their
+    distance from the trailing edge (docs/method.md §4)."""
 
     chordwise: int = 20
     spanwise: int = 16
@@ -182,7 +184,7 @@ class NumericsConfig:
     periods: int = 3
     wake: str = "free"
     core_radius: float | None = None
-    kutta_strip: float = 0.25
+    wake_resolution: int = 10
     spanwise_spacing: str = "cosine"
 
     def __post_init__(self):
@@ -194,7 +196,7 @@ class NumericsConfig:
         require_choice("numerics.wake", self.wake, WAKE_MODELS)
         if self.core_radius is not None:
             require_real("numerics.core_radius", self.core_radius, minimum=0.0, unit="m")
-        require_real("numerics.kutta_strip", self.kutta_strip, minimum=0.01, maximum=1.0)
+        require_int("numerics.wake_resolution", self.wake_resolution, minimum=2, maximum=64)
         require_text("numerics.spanwise_spacing", self.spanwise_spacing)
         require_choice("numerics.spanwise_spacing", self.spanwise_spacing, ("cosine", "uniform"))
 
@@ -229,7 +231,7 @@ class Case:
 
     @property
     def core_radius(self) -> float:
-        """Vortex core radius r_c [m] (default 0.05 c, METHOD.md §11)."""
+        """Vortex core radius r_c [m] (default 0.05 c, docs/method.md §13)."""
         return 0.05 * self.wing.chord if self.numerics.core_radius is None else self.numerics.core_radius
 
     def to_dict(self) -> dict:

@@ -1,4 +1,4 @@
-"""Frames and the rigid pose of the wing (METHOD.md §1).
+"""Frames and the rigid pose of the wing (docs/method.md §1).
 
 Axes: x chordwise LE -> TE (downstream), y heave (up), z span; right-handed. Frame A moves with
 the mean advance, so the onset there is +U e_x; frame B is the body frame with its origin on the

@@ -1,4 +1,4 @@
-"""Rigid-body state of the wing: pose and body-point velocities (METHOD.md §1).
+"""Rigid-body state of the wing: pose and body-point velocities (docs/method.md §1).
 
 Heave histories live in :mod:`tbem.heave`, pitch laws in :mod:`tbem.pitch_laws`; this module
 combines one instant of both. The geometric angle of attack at the pivot is

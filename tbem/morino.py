@@ -1,4 +1,4 @@
-"""Morino (Dirichlet) system of a rigid closed body, factored once (METHOD.md §3-§4).
+"""Morino (Dirichlet) system of a rigid closed body, factored once (docs/method.md §3-§4).
 
 With a fictitious interior potential phi_i = 0, collocation at each panel centroid approached
 from inside gives, for every body panel i,
@@ -36,10 +36,9 @@ class BodySystem:
     self_influence : {"interior", "gauss"}
         ``"interior"`` sets C_ii = -1/2 (the limit from inside of a flat panel). ``"gauss"`` sets
         C_ii = -1 - sum_{j != i} C_ij so that every row sums exactly to the interior solid angle,
-        which absorbs the O(warp) error of non-planar panels (review correction RC5).
+        which absorbs the O(warp) error of non-planar panels (docs/method.md §3.2).
     factor : bool
-        LU-factor C now (for :meth:`solve` and :meth:`solve_kutta`); a caller that factors its
-        own constant system (C + W E with a body-fixed Kutta strip) passes False.
+        LU-factor C now (for :meth:`solve` and :meth:`solve_kutta`); False keeps only the matrices.
     """
 
     def __init__(self, panels: PanelSet, kernels, *, self_influence: str = "interior", factor: bool = True) -> None:
@@ -69,17 +68,6 @@ class BodySystem:
         if self._lu is None:
             raise RuntimeError("this BodySystem was built with factor=False")
         return scipy.linalg.lu_solve(self._lu, rhs, check_finite=False)
-
-    def kutta_factor(self, W: np.ndarray, upper: np.ndarray, lower: np.ndarray):
-        """LU factors of the constant system C + W E (E mu = mu[upper] - mu[lower]).
-
-        With a Kutta strip of fixed body-frame geometry (review correction RC1) W is constant
-        for a rigid wing, so one factorisation serves the whole run.
-        """
-        A = self.C.copy()
-        A[:, upper] += W  # the TE panel indices are distinct, so plain fancy indexing adds once
-        A[:, lower] -= W
-        return scipy.linalg.lu_factor(A, check_finite=True)
 
     def solve_kutta(self, rhs: np.ndarray, W: np.ndarray, upper: np.ndarray, lower: np.ndarray):
         """Solve (C + W E) mu = rhs with E mu = mu[upper] - mu[lower] (Woodbury, no refactoring).

@@ -59,6 +59,8 @@ class PitchLaw:
 
     name = "base"
     config_keys: tuple[str, ...] = ()
+    #: A minimal ``[pitch]`` table that runs this law (documentation and the registry's tests).
+    example: dict = {}
     actuated = True
     implicit = False
 
@@ -123,6 +125,7 @@ class HarmonicPitchLaw(PitchLaw):
 
     name = "harmonic"
     config_keys = ("amplitude_deg", "phase_deg")
+    example = {"law": "harmonic", "amplitude_deg": 30.0, "phase_deg": 90.0}
 
     @classmethod
     def resolve(cls, config) -> dict:
@@ -168,6 +171,7 @@ class ActivePitchLaw(PitchLaw):
     name = "active"
     VARIANTS = ("seed", "exact")
     config_keys = ("a_max_deg", "variant")
+    example = {"law": "active", "a_max_deg": 7.0}
 
     @classmethod
     def resolve(cls, config) -> dict:
@@ -251,6 +255,7 @@ class PassivePitchLaw(PitchLaw):
     STRONG_TOLERANCE = 1e-10
     config_keys = ("stiffness", "stiffness_over_density", "damping_ratio", "inertia", "shell_thickness",
                    "shell_density", "coupling")
+    example = {"law": "passive", "stiffness_over_density": 4.0}
 
     @classmethod
     def resolve(cls, config) -> dict:
@@ -320,6 +325,10 @@ class PassivePitchLaw(PitchLaw):
         if self.coupling == "added-inertia":
             self.added_inertia_estimate = float(added_inertia())
         self.newmark = Newmark(self.inertia + self.added_inertia_estimate, self.damping, self.stiffness, dt)
+        # The first moment carries no added-mass reaction (the BEM starts with dmu/dt = 0), so the
+        # initial acceleration of the strong coupling is taken with the fluid's added inertia.
+        self._start = Newmark(self.inertia + float(added_inertia()), self.damping, self.stiffness, dt) \
+            if self.coupling == "strong" else self.newmark
 
     def initial(self, t0: float) -> PitchState:
         self.state = OscillatorState(0.0, 0.0, 0.0)  # theta(0) = thetadot(0) = 0; a_0 follows the first moment
@@ -350,7 +359,7 @@ class PassivePitchLaw(PitchLaw):
     def _commit_and_predict(self, t_next: float, moment: float) -> PitchState:
         """Accept step n under its converged moment M_n, then predict step n+1 (Taylor)."""
         if not self._started:  # step 0: theta = thetadot = 0 given; a_0 from the first moment
-            self.state = self.newmark.initial(0.0, 0.0, moment)
+            self.state = self._start.initial(0.0, 0.0, moment)
             self._started = True
         else:
             self.state = self.newmark.step(self.state, moment)

@@ -49,11 +49,13 @@ class StepRecord:
     pitch_moment : float
         Nose-up moment about the pitch axis, M_theta = -M_z. [N m]
     mu_kutta : ndarray of shape (N_s,)
-        Bound circulation per strip (the Kutta-strip doublet). [m²/s]
+        mu_K^n, the bound circulation per strip: the newest panel's strength at the trailing edge. [m²/s]
+    mu_kutta_previous : ndarray of shape (N_s,)
+        mu_K^(n-1), the newest panel's strength at its far edge. [m²/s]
     te_nodes : ndarray of shape (N_s + 1, 3)
         Trailing-edge nodes, posed. [m]
     wake_nodes : ndarray of shape (L + 1, N_s + 1, 3)
-        Wake node rows, oldest first; the last row is attached to the Kutta strip's far edge. [m]
+        Free wake node rows, oldest first; the last row is the newest panel's far edge. [m]
     wake_mu : ndarray of shape (L, N_s)
         Frozen doublet strength of each wake panel row, oldest first. [m²/s]
     wake_shed_time : ndarray of shape (L,)
@@ -75,6 +77,7 @@ class StepRecord:
     moment: np.ndarray
     pitch_moment: float
     mu_kutta: np.ndarray
+    mu_kutta_previous: np.ndarray
     te_nodes: np.ndarray
     wake_nodes: np.ndarray
     wake_mu: np.ndarray
@@ -82,16 +85,17 @@ class StepRecord:
 
     def __post_init__(self):
         for name in ("body_nodes", "mu", "sigma", "cp", "normal", "area", "panel_force", "force", "moment",
-                     "mu_kutta", "te_nodes", "wake_nodes", "wake_mu", "wake_shed_time"):
+                     "mu_kutta", "mu_kutta_previous", "te_nodes", "wake_nodes", "wake_mu", "wake_shed_time"):
             object.__setattr__(self, name, _frozen(getattr(self, name)))
 
     @property
     def wake_sheet(self) -> tuple[np.ndarray, np.ndarray]:
         """The whole doublet sheet behind the body, oldest row first, ending at the trailing edge:
-        the frozen rows and then the Kutta strip. Returns (nodes (L + 2, N_s + 1, 3) [m],
+        the frozen rows and then the newest panel at its mean strength (mu_K^n + mu_K^(n-1)) / 2
+        (its strength is linear between the two). Returns (nodes (L + 2, N_s + 1, 3) [m],
         mu (L + 1, N_s) [m²/s]), new arrays."""
         if self.te_nodes.shape[0] == 0:
             return np.zeros((0, 0, 3)), np.zeros((0, 0))
         nodes = np.concatenate([self.wake_nodes, self.te_nodes[None]], axis=0)
-        mu = np.concatenate([self.wake_mu, self.mu_kutta[None]], axis=0)
+        mu = np.concatenate([self.wake_mu, 0.5 * (self.mu_kutta + self.mu_kutta_previous)[None]], axis=0)
         return nodes, mu

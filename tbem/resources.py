@@ -43,13 +43,14 @@ def body_memory(num_panels: int) -> int:
     return _DENSE_MATRICES * _DOUBLE * num_panels * num_panels
 
 
-def simulation_memory(num_panels: int, num_strips: int, num_steps: int) -> int:
-    """Bytes a flapping run of N body panels, N_s strips and ``num_steps`` steps needs at its peak."""
+def simulation_memory(num_panels: int, num_strips: int, num_steps: int, newest_subrows: int = 32) -> int:
+    """Bytes a flapping run of N body panels, N_s strips and ``num_steps`` steps needs at its peak
+    (with M = ``newest_subrows``: the newest panel's N x M N_s influence matrix is built each step)."""
     rows = num_steps + 1
     wake_panels = rows * num_strips
     wake_nodes = (rows + 1) * (num_strips + 1)
     history = num_steps * (16 + num_strips) * _DOUBLE
-    return (body_memory(num_panels) + num_panels * num_strips * _DOUBLE + wake_panels * _PER_WAKE_PANEL * _DOUBLE
+    return (body_memory(num_panels) + 3 * num_panels * num_strips * newest_subrows * _DOUBLE + wake_panels * _PER_WAKE_PANEL * _DOUBLE
             + wake_nodes * _PER_WAKE_NODE * _DOUBLE + history)
 
 

@@ -117,7 +117,7 @@ def summary(sim) -> dict:
         "periodicity_error": periodicity,
         "period_mean_thrust": [float(x) for x in sim.period_thrusts()],
         "core_radius": case.core_radius,
-        "kutta_strip_length": sim.strip_length,
+        "wake_resolution": case.numerics.wake_resolution,
         "strouhal": case.strouhal,
         "reduced_frequency": case.reduced_frequency,
         "frequency": case.frequency,
@@ -207,7 +207,7 @@ def history_dataset(sim):
             "d": var(hydrodynamic_centre(force, moment), "m",
                      f"hydrodynamic centre M_z / F_y, aft of the pitch axis (NaN where |F_y| < "
                      f"{CENTRE_MASK_FRACTION:g} max |F_y|)"),
-            "mu_kutta": var(hist["mu_kutta"], "m2/s", "bound circulation per strip (Kutta strip doublet)", ("t", "z")),
+            "mu_kutta": var(hist["mu_kutta"], "m2/s", "bound circulation per strip, mu_K = mu_upperTE - mu_lowerTE", ("t", "z")),
         },
         coords={"t": ("t", hist["t"], {"units": "s", "long_name": "time"}),
                 "z": ("z", z_mid, {"units": "m", "long_name": "strip mid-span position"})},

@@ -1,4 +1,4 @@
-"""Steady Morino solution of a wing at incidence with a flat wake (the steady limit, METHOD.md §4).
+"""Steady Morino solution of a wing at incidence with a flat wake (the steady limit, docs/method.md §4).
 
 The wing is posed at pitch theta = alpha about its pitch axis in frame A, where the onset is
 U e_x; the wake is one flat doublet panel per spanwise strip leaving the trailing edge along
@@ -13,7 +13,7 @@ Reported coefficients use the planform area S = s c and the chord c:
 * C_L,KJ = 2 sum_j mu_K,j dz_j / (U S), Kutta-Joukowski on the wake doublet jump;
 * C_Di, Trefftz-plane induced drag of the trailing sheet (Glauert series fitted to the strip
   circulations, :func:`trefftz_induced_drag`); C_D,p = F_x / (q S), the pressure-integrated drag, which
-  needs N_c >= 40 per side to be accurate (review correction RC8);
+  needs N_c >= 40 per side to be accurate (docs/method.md §12.1);
 * C_M = M_theta / (q S c), nose-up moment about the pitch axis.
 """
 

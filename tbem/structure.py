@@ -1,4 +1,4 @@
-"""Mass properties of a thin-shell wing (METHOD.md §7, paper §2.2).
+"""Mass properties of a thin-shell wing (docs/method.md §7, paper §2.2).
 
 A shell of thickness t_sh and density rho_sh along the section outline, extruded over the span
 (end caps neglected):

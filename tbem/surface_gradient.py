@@ -1,4 +1,4 @@
-"""Surface gradient of a per-panel scalar on a structured surface (METHOD.md §6).
+"""Surface gradient of a per-panel scalar on a structured surface (docs/method.md §6).
 
 Along each grid line the derivative with respect to arc length (through the panel centroids) is
 taken with the 3-point unequal-spacing formula

@@ -4,18 +4,23 @@ docs/method.md §4-§6. :meth:`Simulation.step` runs one time step t_n = n dt as
 
 1. **pose** the rigid body at t_n (C and B are constant in the body frame) and set the sources
    sigma = n·(V_B - U e_x);
-2. **solve** (C + W E) mu = -B sigma - D mu_wake with one LU for the whole run: the Kutta row
-   is a short strip of fixed body-frame geometry along the trailing-edge bisector, of length
-   ``kutta_strip * U * dt``, strength mu_K = mu_upperTE - mu_lowerTE (Morino's condition);
+2. **solve** (C + W_n E) mu = -B sigma - D mu_wake - V_n mu_K^(n-1) with the one LU of C and a
+   Woodbury update: the newest wake panel runs from the trailing edge at t_n to the previous
+   trailing edge, convected (the newest free node row), and its doublet strength is linear, from
+   mu_K^n = mu_upperTE - mu_lowerTE at the trailing edge (Morino's condition) to mu_K^(n-1) at
+   its far edge. It is evaluated as ``newest_subrows`` constant sub-rows graded as s = (i/M)³
+   from the trailing edge, whose weights build W_n (on mu_K^n) and V_n (on mu_K^(n-1));
 3. **loads** from :class:`tbem.forces.PressureLoads` (unsteady Bernoulli with the body-frame
    dmu/dt, :func:`tbem.timediff.backward_derivative`); for a strongly coupled pitch law, phases
    1-3 repeat on trial pitch states until the motion and the moment agree;
 4. **record** the step and hand the observers a :class:`tbem.records.StepRecord`;
-5. **convect** every wake node with U e_x plus the velocity induced by the body sources and
+5. **convect** every free wake node with U e_x plus the velocity induced by the body sources and
    all doublet sheets (vortex rings with a Vatistas core; free wake), or with U e_x alone
-   (prescribed wake), by Adams-Bashforth 2 (:class:`tbem.wake.Wake`);
+   (prescribed wake), by Adams-Bashforth 2 (:class:`tbem.wake.Wake`); the trailing-edge nodes
+   leave with the fluid: V_B + the mean of the upper and lower trailing-edge surface velocities;
 6. **advance** the pitch law to t_{n+1} with the moment M_theta(t_n);
-7. **shed** the strip's far edge as a frozen wake row of strength mu_K^n and attach a new row.
+7. **release** the newest panel into the sheet as a frozen row at its mean strength
+   (mu_K^n + mu_K^(n-1)) / 2, so that the shed circulation stays where the linear panel put it.
 
 The wake enters only through a :class:`tbem.wake_evaluation.WakeEvaluator`. Frame A (onset
 +U e_x) holds all geometry; SI units.
@@ -28,7 +33,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from tbem.forces import Loads, PressureLoads
 from tbem.heave import heave_from_case
@@ -39,7 +43,7 @@ from tbem.pitch_laws import PITCH_LAWS, PitchDiverged, PitchState
 from tbem.records import StepRecord
 from tbem.resources import largest_panel_count, require_memory, simulation_memory
 from tbem.timediff import backward_derivative
-from tbem.wake import Wake
+from tbem.wake import Wake, sheet_corners
 from tbem.wake_evaluation import DirectEvaluator, Sheet
 
 
@@ -62,7 +66,9 @@ class StepResult:
     mu, sigma, cp : ndarray of shape (N,)
         Body doublet [m²/s], source [m/s] and pressure coefficient [-].
     mu_kutta : ndarray of shape (N_s,)
-        Kutta-strip strengths (bound circulation per strip). [m²/s]
+        mu_K^n = mu_upperTE - mu_lowerTE, the bound circulation per strip. [m²/s]
+    mu_kutta_previous : ndarray of shape (N_s,)
+        mu_K^(n-1), the strength at the newest panel's far edge (0 at step 0: a start from rest). [m²/s]
     force, moment : ndarray of shape (3,)
         Pressure force [N] and moment about the pivot [N m].
     loads : Loads
@@ -74,6 +80,7 @@ class StepResult:
     sigma: np.ndarray
     cp: np.ndarray
     mu_kutta: np.ndarray
+    mu_kutta_previous: np.ndarray
     force: np.ndarray
     moment: np.ndarray
     loads: Loads
@@ -88,7 +95,7 @@ class Simulation:
         The validated case (flow, heave, pitch law, numerics; and the wing, unless ``body`` is given).
     body : WingGeometry, NonLiftingBody or None
         The rigid body in its body frame (origin on the pitch axis): its ``surface``, trailing-edge
-        panels ``te_upper`` / ``te_lower`` / ``te_nodes`` / ``te_bisector()``, ``num_strips`` and
+        panels ``te_upper`` / ``te_lower`` / ``te_nodes``, ``num_strips`` and
         ``reference_length``. None builds the case's rectangular wing
         (:func:`tbem.geometry.wing.wing_from_case`).
     backend : {"taichi", "numpy"}
@@ -117,7 +124,7 @@ class Simulation:
         num_panels = 2 * nm.chordwise * nm.spanwise if body is None else body.surface.num_panels
         num_strips = nm.spanwise if body is None else body.num_strips
         most = largest_panel_count()
-        require_memory(simulation_memory(num_panels, num_strips, self.num_steps),
+        require_memory(simulation_memory(num_panels, num_strips, self.num_steps, 3 * nm.wake_resolution),
                        f"a run of {num_panels} body panels and {self.num_steps} steps",
                        f"fewer panels (at most about {most} = 2 x chordwise x spanwise for the body matrices alone; "
                        f"at spanwise = {max(num_strips, 1)} that is chordwise <= {most // (2 * max(num_strips, 1))}) "
@@ -137,25 +144,31 @@ class Simulation:
         self.panels_body = surface.panels  # body frame
         self.upper, self.lower = self.body.te_upper, self.body.te_lower
         self.num_strips = self.body.num_strips
-        # Kutta strip along the TE bisector, fixed in the body frame (docs/method.md §4).
-        self.strip_length = nm.kutta_strip * self.speed * self.dt
         self.te_body = self.body.te_nodes
-        self.strip_end_body = self.te_body + self.strip_length * self.body.te_bisector()
-        self.strip_corners_body = np.stack([self.te_body[:-1], self.te_body[1:], self.strip_end_body[1:],
-                                            self.strip_end_body[:-1]], axis=1)
+        # The sheet's strength is linear between node rows. Constant sub-rows resolve it where the
+        # body is near: sub-rows no longer than 1/R of their distance from the trailing edge
+        # (R = numerics.wake_resolution; docs/method.md §4-§5). The newest panel: edges
+        # s_i = (i/M)³ from the trailing edge (s = 0) to the newest free row (s = 1), M = 3 R (the
+        # last sub-row is 3/M = 1/R of the panel long); a sub-row carries the mean of the linear
+        # strength over it, the value at its mid-s: (1 - s_mid) mu_K^n + s_mid mu_K^(n-1).
+        # The k-th frozen row behind it (k = 1, 2, ...) gets ceil(R / k) equal sub-rows, and rows
+        # from k = R on are single panels at their mean strength.
+        self.wake_resolution = nm.wake_resolution
+        m = 3 * nm.wake_resolution
+        self.subrow_edges = (np.arange(m + 1) / m) ** 3
+        mid = 0.5 * (self.subrow_edges[1:] + self.subrow_edges[:-1])
+        self.weight_current, self.weight_previous = 1.0 - mid, mid
 
         t0 = time.perf_counter()
-        self.system = BodySystem(self.panels_body, self.kernels, factor=False)
-        W = self.kernels.doublet_potential_matrix(self.panels_body.centroid, PanelSet.from_corners(self.strip_corners_body))
-        self._lu = self.system.kutta_factor(W, self.upper, self.lower)
+        self.system = BodySystem(self.panels_body, self.kernels)
         self.loads = PressureLoads(surface)
         self._added_inertia = None
         self.pitch_law.prepare(self.dt, self.added_inertia)
         self.pitch_state = self.pitch_law.initial(0.0)
         self.setup_seconds = time.perf_counter() - t0
 
-        self.wake = Wake(self.num_steps + 1, self.num_strips)
-        self.wake.start(self._strip_end(self.state_at(0.0)))
+        self.wake = Wake(self.num_steps, self.num_strips)
+        self._mu_kutta_previous = None  # mu_K^(n-1); none before the start (zero circulation)
         self.n = 0
         self._mu_history: list[np.ndarray] = []
         n_t = self.num_steps
@@ -190,16 +203,16 @@ class Simulation:
         return BodyState(t, h, hd, hdd, p.theta, p.thetadot, p.thetaddot)
 
     def added_inertia(self) -> float:
-        """BEM added inertia about the pitch axis, with the Kutta strip (docs/method.md §7). [kg m²]
+        """BEM added inertia of the body about the pitch axis, without wake (docs/method.md §7). [kg m²]
 
         sigma_theta = n·(-e_z x (x - X_p)) is the normal velocity of a unit nose-up rate,
-        mu_theta = -(C + W E)^-1 B sigma_theta its potential, I_a = -rho sum mu_theta sigma_theta A.
+        mu_theta = -C^-1 B sigma_theta its potential, I_a = -rho sum mu_theta sigma_theta A.
         """
         if self._added_inertia is None:
             pb = self.panels_body
             c, n = pb.centroid, pb.normal
             sigma_theta = n[:, 0] * c[:, 1] - n[:, 1] * c[:, 0]  # n·(y, -x, 0)
-            mu_theta = -scipy.linalg.lu_solve(self._lu, self.system.B @ sigma_theta)
+            mu_theta = -self.system.solve(self.system.B @ sigma_theta)
             self._added_inertia = float(-self.density * np.sum(mu_theta * sigma_theta * pb.area))
         return self._added_inertia
 
@@ -207,12 +220,43 @@ class Simulation:
         """Body panel corners in frame A at ``state``, (N, 4, 3). [m]"""
         return state.to_frame_a(self.panels_body.corners)
 
-    def _strip_end(self, state: BodyState) -> np.ndarray:
-        return state.to_frame_a(self.strip_end_body)
+    def frozen_sheet(self) -> Sheet | None:
+        """The released wake as one doublet sheet: the rows nearest the trailing edge split into
+        sub-rows that follow the linear strength between their node rows, the rest at their means."""
+        wake, R = self.wake, self.wake_resolution
+        rows = wake.num_rows
+        if rows == 0 or self.num_strips == 0:
+            return None
+        nodes, node_mu = wake.active_nodes, wake.active_node_mu
+        near = min(rows, R - 1)
+        corners = [sheet_corners(nodes[: rows - near + 1])] if rows > near else []
+        mu = [wake.active_mu[: rows - near].ravel()] if rows > near else []
+        for k in range(near, 0, -1):  # oldest near row first (row index rows - k)
+            r = rows - k
+            m = -(-R // k)
+            t = np.arange(m + 1) / m
+            sub = nodes[r][None] + t[:, None, None] * (nodes[r + 1] - nodes[r])[None]
+            corners.append(sheet_corners(sub))
+            t_mid = 0.5 * (t[1:] + t[:-1])
+            mu.append((node_mu[r][None] + t_mid[:, None] * (node_mu[r + 1] - node_mu[r])[None]).ravel())
+        return Sheet(PanelSet.from_corners(np.concatenate(corners)), np.concatenate(mu))
+
+    def newest_panels(self, state: BodyState) -> PanelSet:
+        """Sub-rows of the newest panel at ``state``, from the trailing edge to the newest free wake
+        row: M * N_s panels, sub-row-major (the one at the trailing edge first). At the start, when
+        no row is free yet, the starting panel reaches dt (U e_x - V_B) downstream of the TE."""
+        te = state.to_frame_a(self.te_body)
+        far = self.wake.newest_nodes
+        if far is None:
+            far = te + self.dt * (np.array([self.speed, 0.0, 0.0]) - state.point_velocity(te))
+        rows = te[None] + self.subrow_edges[:, None, None] * (far - te)[None]  # (M + 1, N_s + 1, 3), TE first
+        corners = sheet_corners(rows[::-1]).reshape(-1, self.num_strips, 4, 3)[::-1]  # back to TE first
+        return PanelSet.from_corners(corners.reshape(-1, 4, 3))
 
     # ---- phases ----------------------------------------------------------------------------------
     def _solve(self, state: BodyState):
-        """Phases 1-3 at ``state``: pose, sources, Morino solve, loads. Returns (StepResult, wake sheet)."""
+        """Phases 1-3 at ``state``: pose, sources, Morino solve, loads. Returns (StepResult, sheets):
+        the sheets are what the roll-up needs of this solve (see :meth:`_convect`)."""
         n, t = self.n, state.t
         R, xp = state.rotation, state.pivot
         pb = self.panels_body
@@ -221,30 +265,39 @@ class Simulation:
         onset = np.array([self.speed, 0.0, 0.0]) - state.point_velocity(c_a)  # U e_x - V_B
         sigma = -np.einsum("nk,nk->n", n_a, onset)  # n·(V_B - U e_x)
         t_phase = time.perf_counter()
-        self.wake.attach(self._strip_end(state))  # the newest row ends at the strip's far edge at t_n
         if not np.all(np.isfinite(self.wake.active_nodes)):
             raise SimulationDiverged(f"step {n} (t = {t:.6g} s): wake nodes are not finite; likely cause: a node "
                                      "ran away (raise the core radius or reduce the time step)")
-        sheet = None
         rhs = -self.system.B @ sigma
-        if self.wake.num_rows and self.num_strips:
-            sheet = Sheet(PanelSet.from_corners(self.wake.panel_corners()), self.wake.active_mu.ravel())
-            rhs -= self.wake_evaluator.potential(c_a, [sheet])
+        frozen = newest = None
+        if self.num_strips:
+            frozen = self.frozen_sheet()
+            if frozen is not None:
+                rhs -= self.wake_evaluator.potential(c_a, [frozen])
+            newest = self.newest_panels(state)
+            # Influence of the newest panel's sub-rows, per strip: W_n on mu_K^n, V_n on mu_K^(n-1).
+            d = self.kernels.doublet_potential_matrix(c_a, newest).reshape(len(c_a), -1, self.num_strips)
+            W = np.einsum("nms,m->ns", d, self.weight_current)
+            if self._mu_kutta_previous is not None:  # at the start the far edge carries no circulation
+                rhs -= np.einsum("nms,m->ns", d, self.weight_previous) @ self._mu_kutta_previous
         t_solve = time.perf_counter()
-        mu = scipy.linalg.lu_solve(self._lu, rhs, check_finite=False)
+        if self.num_strips:
+            mu, mu_k = self.system.solve_kutta(rhs, W, self.upper, self.lower)
+        else:
+            mu, mu_k = self.system.solve(rhs), np.zeros(0)
         t_loads = time.perf_counter()
         if not np.all(np.isfinite(mu)):
             raise SimulationDiverged(f"step {n} (t = {t:.6g} s): the doublet solution is not finite; likely "
                                      "cause: a wake panel crossed the body (reduce the time step or raise the core radius)")
-        mu_k = mu[self.upper] - mu[self.lower]
         loads = self.loads(mu, onset, speed=self.speed, density=self.density, rotation=R, pivot=xp,
                            dmu_dt=backward_derivative(mu, self._mu_history, self.dt))
         ph = self.phase_seconds
         ph["influence"] += t_solve - t_phase
         ph["solve"] += t_loads - t_solve
         ph["loads"] += time.perf_counter() - t_loads
-        result = StepResult(state, mu, sigma, loads.cp, mu_k, loads.force, loads.moment, loads)
-        return result, sheet
+        previous = np.zeros_like(mu_k) if self._mu_kutta_previous is None else self._mu_kutta_previous
+        result = StepResult(state, mu, sigma, loads.cp, mu_k, previous, loads.force, loads.moment, loads)
+        return result, (frozen, newest)
 
     def _solve_coupled(self, t: float):
         """Phases 1-3 for an implicit pitch law: secant iteration on theta_n until the Newmark
@@ -286,6 +339,7 @@ class Simulation:
         hist["pitch_moment"][n], hist["mu_kutta"][n] = result.loads.pitch_moment, result.mu_kutta
         hist["coupling_iterations"][n] = iterations
         self._mu_history = (self._mu_history + [result.mu])[-2:]
+        self._mu_kutta_previous = result.mu_kutta
         self.last = result
 
     def record(self) -> StepRecord:
@@ -298,36 +352,56 @@ class Simulation:
             n=self.n, t=state.t, dt=self.dt, state=state, body_nodes=state.to_frame_a(self.body.surface.nodes),
             mu=r.mu, sigma=r.sigma, cp=r.cp, normal=self.panels_body.normal @ R.T, area=self.panels_body.area,
             panel_force=r.loads.panel_force, force=r.force, moment=r.moment, pitch_moment=r.loads.pitch_moment,
-            mu_kutta=r.mu_kutta, te_nodes=state.to_frame_a(self.te_body), wake_nodes=wake.active_nodes,
+            mu_kutta=r.mu_kutta, mu_kutta_previous=r.mu_kutta_previous, te_nodes=state.to_frame_a(self.te_body),
+            wake_nodes=wake.active_nodes,
             wake_mu=wake.active_mu, wake_shed_time=wake.shed_time[: wake.num_rows],
         )
 
-    def _convect(self, result: StepResult, sheet: Sheet | None) -> None:
-        """Phase 5: move the wake nodes with the t_n solution."""
+    def _te_velocity(self, result: StepResult) -> np.ndarray:
+        """Velocity of the fluid leaving the trailing edge, at its nodes (N_s + 1, 3) [m/s]: the body
+        velocity there plus the mean of the upper and lower trailing-edge surface velocities (relative
+        to the body), so no kernel is evaluated on the body's edge."""
+        q = result.loads.q
+        strip = 0.5 * (q[self.upper] + q[self.lower])
+        node = np.empty((self.num_strips + 1, 3))
+        node[0], node[-1] = strip[0], strip[-1]
+        node[1:-1] = 0.5 * (strip[1:] + strip[:-1])
+        return result.state.point_velocity(result.state.to_frame_a(self.te_body)) + node
+
+    def _convect(self, result: StepResult, sheets) -> np.ndarray:
+        """Phase 5: move the free wake nodes with the t_n solution; return the trailing-edge nodes'
+        velocity (their first move happens at the release)."""
+        if not self.num_strips:
+            return np.zeros((0, 3))
         nodes = self.wake.active_nodes
-        if self.free_wake and self.num_strips:
+        frozen, newest = sheets
+        if self.free_wake:
             state = result.state
-            doublets = [Sheet(PanelSet.from_corners(self.body_corners(state)), result.mu),
-                        Sheet(PanelSet.from_corners(state.to_frame_a(self.strip_corners_body)), result.mu_kutta)]
-            if sheet is not None:
-                doublets.append(sheet)
-            sources = [Sheet(doublets[0].panels, result.sigma)]
-            velocity = self.wake_evaluator.velocity(nodes.reshape(-1, 3), doublets, sources)
+            body = PanelSet.from_corners(self.body_corners(state))
+            newest_mu = (np.outer(self.weight_current, result.mu_kutta)
+                         + np.outer(self.weight_previous, result.mu_kutta_previous)).ravel()
+            doublets = [Sheet(body, result.mu), Sheet(newest, newest_mu)] + ([frozen] if frozen is not None else [])
+            velocity = self.wake_evaluator.velocity(nodes.reshape(-1, 3), doublets, [Sheet(body, result.sigma)])
             velocity[:, 0] += self.speed
             velocity = velocity.reshape(nodes.shape)
-            self._check_velocity(velocity)
+            te_velocity = self._te_velocity(result)
+            self._check_velocity(np.concatenate([velocity.reshape(-1, 3), te_velocity]))
         else:
             velocity = np.broadcast_to(np.array([self.speed, 0.0, 0.0]), nodes.shape)
+            te_velocity = np.broadcast_to(np.array([self.speed, 0.0, 0.0]), (self.num_strips + 1, 3))
         self.wake.convect(velocity, self.dt)
+        return te_velocity
 
-    def _advance(self, result: StepResult) -> None:
-        """Phases 6-7: the pitch law to t_{n+1} with M_theta(t_n), then shed and attach."""
+    def _advance(self, result: StepResult, te_velocity: np.ndarray) -> None:
+        """Phases 6-7: the pitch law to t_{n+1} with M_theta(t_n), then release the newest panel."""
         t = result.state.t
         try:
             self.pitch_state = self.pitch_law.advance(t + self.dt, result.loads.pitch_moment)
         except PitchDiverged as exc:
             raise SimulationDiverged(f"step {self.n} (t = {t:.6g} s): {exc}") from None
-        self.wake.shed(self._strip_end(self.state_at(t + self.dt)), result.mu_kutta, t)
+        if self.num_strips:
+            te = result.state.to_frame_a(self.te_body)
+            self.wake.release(te + self.dt * te_velocity, te_velocity, result.mu_kutta, t)
         if not np.all(np.isfinite(self.wake.active_nodes)):
             raise SimulationDiverged(f"step {self.n} (t = {t:.6g} s): wake nodes are not finite after convection")
 
@@ -348,8 +422,8 @@ class Simulation:
             for observer in self.observers:
                 observer(record)
         t_roll = time.perf_counter()  # output time is the observers', not the solver's
-        self._convect(result, sheet)
-        self._advance(result)
+        te_velocity = self._convect(result, sheet)
+        self._advance(result, te_velocity)
         now = time.perf_counter()
         self.phase_seconds["rollup"] += now - t_roll
         self.step_seconds[self.n] = now - t_start - (t_roll - t_observe)

@@ -1,14 +1,15 @@
 """The structured wake sheet: fixed-capacity buffers, shedding and Lagrangian convection.
 
-docs/method.md §5: node rows W_0 (oldest) .. W_L (the newest, attached to the far edge of the Kutta
-strip), N_s + 1 nodes a row; panel row k joins W_k and W_k+1 and carries the frozen doublet
-strength mu[k] (Helmholtz: mu is constant on material panels, so shed circulation is conserved
-by construction). Buffers are allocated once for the whole run; ``num_rows`` counts the active
-panel rows.
+docs/method.md §5. Node rows W_0 (oldest) .. W_L (newest) of N_s + 1 free nodes. Each node row
+left the trailing edge at one step and carries the bound circulation of that step,
+``node_mu[k]`` = mu_K(t_k): the doublet strength of the sheet is linear between node rows, and
+panel row k (joining W_k and W_k+1) has the mean strength ``mu[k]`` of its two node rows.
+Helmholtz: the strengths are frozen on material rows, so shed circulation is conserved.
+Between W_L and the trailing edge lies the newest panel (the solver owns it: it moves with the
+body), released into this sheet at the end of each step. Buffers are allocated once for the run.
 
 Panel corners run (W_k+1,j, W_k+1,j+1, W_k,j+1, W_k,j): counter-clockwise about a normal that
-points to the side continuing the upper surface, the orientation of the Kutta strip, so that
-mu_wake = [phi] = phi_upper - phi_lower.
+points to the side continuing the upper surface, so that mu_wake = [phi] = phi_upper - phi_lower.
 """
 
 from __future__ import annotations
@@ -20,15 +21,22 @@ class WakeCapacityError(RuntimeError):
     """More rows were shed than the buffers were sized for."""
 
 
+def sheet_corners(nodes: np.ndarray) -> np.ndarray:
+    """Panel corners of a structured sheet of node rows (R + 1, N_s + 1, 3), oldest row first:
+    (R * N_s, 4, 3) in the wake's corner order (see the module docstring)."""
+    corners = np.stack([nodes[1:, :-1], nodes[1:, 1:], nodes[:-1, 1:], nodes[:-1, :-1]], axis=2)
+    return corners.reshape(-1, 4, 3)
+
+
 class Wake:
     """Fixed-capacity wake of ``num_spanwise`` strips.
 
     Parameters
     ----------
     capacity : int
-        Maximum number of panel rows (one is shed per time step).
+        Maximum number of frozen panel rows (one is released per time step).
     num_spanwise : int
-        Strips N_s.
+        Strips N_s (0 for a body that sheds no wake).
     """
 
     def __init__(self, capacity: int, num_spanwise: int) -> None:
@@ -39,6 +47,7 @@ class Wake:
         self.previous_velocity = np.zeros_like(self.nodes)
         self.moves = np.zeros(self.capacity + 1, dtype=np.int64)  # convection steps done per node row
         self.mu = np.zeros((self.capacity, self.num_spanwise))
+        self.node_mu = np.zeros((self.capacity + 1, self.num_spanwise))
         self.shed_time = np.zeros(self.capacity)  # when each row left the body [s]
         self.num_rows = 0
         self._started = False
@@ -48,41 +57,36 @@ class Wake:
         """Active node rows (num_rows + 1 once started)."""
         return self.num_rows + 1 if self._started else 0
 
-    def start(self, attached: np.ndarray) -> None:
-        """Place the first (attached) node row. attached : (N_s + 1, 3) [m]"""
-        self.nodes[0] = attached
-        self.moves[0] = 0
-        self.num_rows = 0
-        self._started = True
-
     @property
     def active_nodes(self) -> np.ndarray:
-        """View of the active node rows, (num_rows + 1, N_s + 1, 3). [m]"""
+        """View of the active node rows, (num_rows + 1, N_s + 1, 3), oldest first. [m]"""
         return self.nodes[: self.num_node_rows]
 
     @property
+    def newest_nodes(self) -> np.ndarray | None:
+        """The newest free node row W_L, the far edge of the newest panel, (N_s + 1, 3) [m]; None
+        before the first release."""
+        return self.nodes[self.num_node_rows - 1] if self._started else None
+
+    @property
     def active_mu(self) -> np.ndarray:
-        """View of the active strengths, (num_rows, N_s). [m²/s]"""
+        """View of the active (mean) panel-row strengths, (num_rows, N_s). [m²/s]"""
         return self.mu[: self.num_rows]
 
-    def panel_corners(self) -> np.ndarray:
-        """Corners of the active panels, (num_rows * N_s, 4, 3), row-major (oldest row first)."""
-        w = self.active_nodes
-        corners = np.stack([w[1:, :-1], w[1:, 1:], w[:-1, 1:], w[:-1, :-1]], axis=2)
-        return corners.reshape(-1, 4, 3)
+    @property
+    def active_node_mu(self) -> np.ndarray:
+        """View of the node-row strengths mu_K(t_k), (num_rows + 1, N_s). [m²/s]"""
+        return self.node_mu[: self.num_node_rows]
 
-    def attach(self, attached: np.ndarray) -> None:
-        """Place the attached (newest, not yet moved) node row, (N_s + 1, 3) [m]: the solver puts it
-        at the Kutta strip's far edge of the pose being solved."""
-        if self.moves[self.num_rows] != 0:
-            raise RuntimeError("the attached wake row has already moved")
-        self.nodes[self.num_rows] = attached
+    def panel_corners(self) -> np.ndarray:
+        """Corners of the frozen panels, (num_rows * N_s, 4, 3), row-major (oldest row first)."""
+        return sheet_corners(self.active_nodes)
 
     def convect(self, velocity: np.ndarray, dt: float) -> None:
         """Move every active node with ``velocity`` (num_rows + 1, N_s + 1, 3) [m/s] over dt [s].
 
         Adams-Bashforth 2, x += dt (3/2 u^n - 1/2 u^(n-1)), and Euler for a node row's first
-        move (docs/method.md §5.1): second order at the cost of one velocity evaluation a step.
+        move: second order at the cost of one velocity evaluation a step.
         """
         rows = self.num_node_rows
         first = self.moves[:rows] == 0
@@ -91,15 +95,34 @@ class Wake:
         self.previous_velocity[:rows] = velocity
         self.moves[:rows] += 1
 
-    def shed(self, attached: np.ndarray, mu_row: np.ndarray, time: float = 0.0) -> None:
-        """Freeze the attached row into the sheet with strengths ``mu_row`` (N_s,), shed at ``time``
-        [s], and attach a new node row ``attached`` (N_s + 1, 3) at the current strip edge."""
+    def release(self, nodes: np.ndarray, velocity: np.ndarray, node_mu: np.ndarray, time: float) -> None:
+        """Freeze the newest panel into the sheet (the first call only places the first free node
+        row: the starting panel's vorticity is then the edge of the sheet, the starting vortex).
+
+        Parameters
+        ----------
+        nodes : ndarray of shape (N_s + 1, 3)
+            Its trailing-edge row after its first move (Euler with ``velocity``). [m]
+        velocity : ndarray of shape (N_s + 1, 3)
+            The velocity of that first move (the Adams-Bashforth history of the new row). [m/s]
+        node_mu : ndarray of shape (N_s,)
+            The bound circulation mu_K at the release, the strength the new node row carries; the
+            new panel row gets the mean of it and the previous node row's. [m²/s]
+        time : float
+            When the row left the body. [s]
+        """
+        if not self._started:
+            self.nodes[0], self.previous_velocity[0], self.moves[0] = nodes, velocity, 1
+            self.node_mu[0] = node_mu
+            self._started = True
+            return
         if self.num_rows >= self.capacity:
             raise WakeCapacityError(f"wake capacity of {self.capacity} rows exceeded")
         k = self.num_rows
-        self.mu[k] = mu_row
+        self.mu[k] = 0.5 * (self.node_mu[k] + node_mu)
+        self.node_mu[k + 1] = node_mu
         self.shed_time[k] = time
-        self.nodes[k + 1] = attached
-        self.moves[k + 1] = 0
-        self.previous_velocity[k + 1] = 0.0
+        self.nodes[k + 1] = nodes
+        self.previous_velocity[k + 1] = velocity
+        self.moves[k + 1] = 1
         self.num_rows += 1

@@ -1,4 +1,4 @@
-"""Geometry: NACA sections, closed rectangular wings, their normals and volumes (METHOD.md §2)."""
+"""Geometry: NACA sections, closed rectangular wings, their normals and volumes (docs/method.md §2)."""
 
 import numpy as np
 import pytest

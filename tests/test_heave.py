@@ -52,7 +52,7 @@ def test_bad_csv(tmp_path):
 
 
 def test_shell_properties_of_naca0012():
-    """Aluminium shell: perimeter 2.040 c, x_cg 0.493 c, I_p = rho t s 0.2994 c³ (METHOD.md §7)."""
+    """Aluminium shell: perimeter 2.040 c, x_cg 0.493 c, I_p = rho t s 0.2994 c³ (docs/method.md §7)."""
     p = shell_properties("NACA0012", chord=2.0, span=3.0, thickness=0.01, pitch_axis=0.25)
     assert p.perimeter == pytest.approx(2.040 * 2.0, rel=1e-3)
     assert p.centre_of_mass == pytest.approx(0.493 * 2.0, rel=1e-3)

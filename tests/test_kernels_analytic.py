@@ -1,4 +1,4 @@
-"""Kernels against closed forms, quadrature and each other (METHOD.md §10.1-10.2).
+"""Kernels against closed forms, quadrature and each other (docs/method.md §11.1).
 
 Every sign is pinned here: the doublet velocity is the gradient of the doublet potential, the
 source velocity the gradient of the source potential, and the doublet panel is the vortex ring
@@ -139,7 +139,7 @@ def test_closed_surface_solid_angles(kernels, body):
 
 
 def test_collocation_row_sums_on_wing(kernels):
-    """At the centroids, with C_ii = -1/2, row sums are -1 up to the panel warp (RC5: <= 4e-3)."""
+    """At the centroids, with C_ii = -1/2, row sums are -1 up to the panel warp (docs/method.md §3.2: <= 4e-3)."""
     from tbem.morino import BodySystem
 
     surface = rectangular_wing(4.0, 1.0, num_chordwise=12, num_spanwise=10).surface
@@ -188,7 +188,7 @@ def test_far_field_forms_at_switch_distance(kernels):
     vel = _far_field_errors(kernels, FAR_FIELD_FACTOR_VELOCITY)
     assert pot["doublet_phi"] < 1e-3 and pot["source_phi"] < 1e-3, pot
     assert vel["doublet_u"] < 1e-3 and vel["source_u"] < 1e-3, vel
-    # Expanded about the area centroid, the error falls like 1/R² (RC4): twice the distance, a
+    # Expanded about the area centroid, the error falls like 1/R² (docs/method.md §3.5): twice the distance, a
     # quarter of the error (3.2 allows for the direction sampling).
     farther = _far_field_errors(kernels, 2 * FAR_FIELD_FACTOR_POTENTIAL)
     assert pot["doublet_phi"] / farther["doublet_phi"] > 3.2

@@ -1,4 +1,4 @@
-"""Prescribed heave and pitch, pose and body-point velocities (METHOD.md §1)."""
+"""Prescribed heave and pitch, pose and body-point velocities (docs/method.md §1)."""
 
 import math
 

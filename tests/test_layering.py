@@ -22,7 +22,7 @@ LAYERS = {
     3: ["tbem.pitch_laws", "tbem.forces", "tbem.wake_evaluation"],
     4: ["tbem.config", "tbem.steady", "tbem.unsteady"],
     5: ["tbem.results"],
-    6: ["tbem.io.run_output"],
+    6: ["tbem.io.run_output", "tbem.convergence"],
     7: ["tbem.cli", "tbem"],
     8: ["tbem.__main__"],
 }

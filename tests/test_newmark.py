@@ -1,4 +1,4 @@
-"""Newmark-beta on the damped oscillator against its exact solutions (METHOD.md §10.11)."""
+"""Newmark-beta on the damped oscillator against its exact solutions (docs/method.md §11.5)."""
 
 import math
 

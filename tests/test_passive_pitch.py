@@ -26,7 +26,7 @@ def theta_history(case):
 
 def test_added_inertia_is_positive_and_of_flat_plate_size():
     """2-D flat plate about the quarter chord: I_a = (3 pi / 128) rho c⁴ s = 0.0736 rho c⁴ s; the
-    3-D thick wing with the Kutta strip has the same order (RC2: 1.2-1.9x the no-wake value)."""
+    3-D thick wing with the Kutta strip has the same order ."""
     sim = Simulation(passive_case())
     i_a = sim.added_inertia()
     flat = 3 * np.pi / 128 * 1000.0 * 1.0 * 4.0
@@ -109,13 +109,18 @@ def test_strong_coupling_satisfies_the_equation_of_motion(strong_80):
     assert np.max(np.abs(residual[1:])) < 1e-6 * scale
 
 
-@pytest.mark.xfail(strict=True, reason="the Kutta strip (0.25 U dt long) moves with dt: pitch amplitude 13.45, "
-                   "13.58, 13.97 deg at 40 / 80 / 160 steps a period, the changes grow (docs/method.md §12.3)")
 def test_coupled_response_converges_with_the_time_step():
-    """With strong coupling the pitch amplitude should converge at least at first order in dt."""
+    """Strong coupling and the linear newest wake panel: the light wing's pitch amplitude converges
+    in dt. Measured 15.06, 14.87, 14.82 deg at 40 / 80 / 160 steps a period (changes -0.19, -0.047:
+    ratio 0.25, second order); with the old Kutta strip, whose length moved with dt, the changes
+    grew (13.45, 13.58, 13.97). Tolerance: each change at most 0.6 x the previous, and the
+    40-step amplitude within 2% of the Richardson extrapolation."""
     amplitudes = []
     for spp in (40, 80, 160):
         sim, theta = theta_history(light_wing(spp))
         amplitudes.append(0.5 * np.ptp(theta[-spp:]))
-    d1, d2 = abs(amplitudes[1] - amplitudes[0]), abs(amplitudes[2] - amplitudes[1])
-    assert d2 < 0.6 * d1
+    d1, d2 = amplitudes[1] - amplitudes[0], amplitudes[2] - amplitudes[1]
+    assert abs(d2) < 0.6 * abs(d1)
+    order = np.log2(d1 / d2)
+    limit = amplitudes[2] + d2 / (2**order - 1)
+    assert abs(amplitudes[0] - limit) < 0.02 * abs(limit)

@@ -1,4 +1,4 @@
-"""Pitch laws: the active law's properties (METHOD.md §10.12), registry and case-file checks."""
+"""Pitch laws: the active law's properties (docs/method.md §11.5), registry and case-file checks."""
 
 import math
 
@@ -30,7 +30,7 @@ def test_active_law_properties(variant, strouhal):
     assert np.all(theta[below] == 0.0)  # no pitch while the inflow is below A
     if variant == "exact":
         np.testing.assert_allclose(np.abs(alpha[~below]), a_max, atol=1e-12)
-    elif strouhal == 0.3:  # the seed law's |alpha| dips mid-stroke: 7.4 deg at St 0.3 (METHOD §8)
+    elif strouhal == 0.3:  # the seed law's |alpha| dips mid-stroke: 7.4 deg at St 0.3 (docs/method.md §8.3)
         assert math.degrees(np.abs(alpha[np.argmax(np.abs(hdot))])) == pytest.approx(7.4, abs=0.05)
     # Analytic rates against central differences, away from the switching instants.
     h = 1e-6

@@ -1,13 +1,13 @@
 """Steady rectangular NACA0012 wings: symmetry, lift slope, Kutta-Joukowski, induced drag.
 
-Reference for the lift slope (METHOD.md §10.5, issue #2): the thin-wing lifting-surface slope
+Reference for the lift slope (docs/method.md §11.2): the thin-wing lifting-surface slope
 of a flat rectangular plate (the vortex-lattice solution in reference_solutions.py, converged
 to 1e-4) times the section's 2-D thickness factor, a_0 / 2 pi of NACA0012 from the Hess-Smith
 panel solution there (1.101, Richardson-extrapolated from 400 and 800 panels). Multiplying a
 3-D slope by a 2-D factor over-states the thickness gain at low aspect ratio (lifting-line
 theory puts the 3-D gain at 2.7% for s/c = 2 and 5.5% for s/c = 6 instead of 10%); the BEM
-lands between the two, 2-2.5% below this reference at N_c = 40 (see the closing note of
-issue #2). The tolerance is the issue's 4%.
+lands between the two, 2-2.5% below this reference at N_c = 40 (docs/method.md §11.2). The
+tolerance, 4%, covers that gap and the first-order mesh error of the lift (about 1% at N_c = 40).
 """
 
 import numpy as np
@@ -97,7 +97,7 @@ def test_lift_converges_under_refinement():
         d1, d2 = seq[1] - seq[0], seq[2] - seq[1]
         assert abs(d2) < 0.65 * abs(d1)
         assert abs(d2 / seq[2]) < 0.01
-    # Pressure drag tends to the Trefftz induced drag as N_c grows (RC8: needs N_c >= 40).
+    # Pressure drag tends to the Trefftz induced drag as N_c grows (docs/method.md §12.1: needs N_c >= 40).
     gaps = []
     for nc in (20, 40, 80):
         r = solve(4, nc, 30)[1]

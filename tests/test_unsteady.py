@@ -38,10 +38,13 @@ def free_run():
 
 
 def test_wake_rows_are_frozen_kutta_strengths(free_run):
-    """Helmholtz: each shed row keeps the Kutta strength of its step while its nodes move."""
+    """Helmholtz: each node row keeps the bound circulation of the step it left the trailing edge,
+    each panel row the mean of its two node rows, while the nodes move."""
     sim, kept = free_run
-    np.testing.assert_array_equal(sim.wake.active_mu, sim.history["mu_kutta"])
-    np.testing.assert_array_equal(sim.wake.active_mu[:10], kept["mu_10"])
+    mu_k = sim.history["mu_kutta"]
+    np.testing.assert_array_equal(sim.wake.active_node_mu, mu_k)
+    np.testing.assert_array_equal(sim.wake.active_mu, 0.5 * (mu_k[:-1] + mu_k[1:]))
+    np.testing.assert_array_equal(sim.wake.active_mu[:9], kept["mu_10"][:9])
     assert not np.array_equal(sim.wake.active_nodes[:10], kept["nodes_10"][:10])  # ... while the nodes moved
 
 
@@ -52,10 +55,11 @@ def _sheet_corners(nodes):
 
 def test_kelvin_potential_jump_across_the_rolled_up_wake(free_run, kernels):
     """Kelvin's theorem, in the field: a loop that goes around the wing section and through the
-    wake sheet where it was shed at t_k encloses the bound and shed vorticity since t_k, and its
+    wake sheet where it was shed at t encloses the bound and shed vorticity since t, and its
     circulation is the jump of the field potential across the sheet there. Kelvin says it is the
-    bound circulation at t_k, mu_K(t_k) from the solve of step k, and stays so while the sheet
-    rolls up. The field is the whole solution at t_30 (body doublets and sources, Kutta strip,
+    bound circulation at t, mu_K(t) from the solves, and stays so while the sheet rolls up. A row
+    left the trailing edge between steps k and k + 1, and its centre carries
+    (mu_K(t_k) + mu_K(t_k+1)) / 2. The field is the whole solution at t_30 (body doublets and sources, Kutta strip,
     free wake), evaluated exactly with the NumPy kernels at c +- d n. A rolled-up panel is warped,
     so d must exceed its warp for the two points to lie on opposite sides; then
     phi(c + d n) - phi(c - d n) = [phi] + 2 d u_n + O(d²) (u_n is continuous across the sheet),
@@ -86,7 +90,8 @@ def test_kelvin_potential_jump_across_the_rolled_up_wake(free_run, kernels):
     def jump(at, dist):
         return 2.0 * (phi(at + dist * n) - phi(at - dist * n)) - (phi(at + 2 * dist * n) - phi(at - 2 * dist * n))
 
-    bound_then = np.array([sim.history["mu_kutta"][r, j] for r, j in picks])  # row r was shed at step r
+    mu_k = sim.history["mu_kutta"]
+    bound_then = np.array([0.5 * (mu_k[r, j] + mu_k[r + 1, j]) for r, j in picks])
     scale = np.abs(sim.history["mu_kutta"]).max()
     np.testing.assert_allclose(jump(c, d), bound_then, atol=3e-4 * scale)
     # Beyond the tips, where no sheet is, the potential is continuous: no jump.
@@ -119,7 +124,7 @@ def test_half_period_antisymmetry_prescribed_wake():
     assert np.max(np.abs(fx[a] - fx[b])) < 0.01 * np.max(np.abs(fx[2 * nsp:]))
     s = summary(sim)
     assert s["periodicity_error"] < 0.01 and s["eta"] > 0
-    # N_c = 6 is far too coarse for the pressure thrust (RC8): the summary says so.
+    # N_c = 6 is far too coarse for the pressure thrust (docs/method.md §12.1): the summary says so.
     assert any("chordwise" in w for w in s["warnings"])
 
 
@@ -153,7 +158,7 @@ def test_cli_run_writes_everything(tmp_path, capsys):
     import pyvista as pv
 
     wake = pv.read(out / "vtk" / "wake_000031.vtp")
-    assert "mu" in wake.cell_data and wake.n_cells == 6 * 32  # 31 frozen rows + the strip
+    assert "mu" in wake.cell_data and wake.n_cells == 6 * 31  # 30 released rows + the newest panel
     reader = pv.get_reader(out / "vtk" / "run.pvd")  # body and wake as one time series
     assert len(reader.time_values) == 9
     reader.set_active_time_value(reader.time_values[-1])

@@ -1,10 +1,10 @@
-"""Convergence of the flapping run's mean C_T and eta (slow; make test-all). METHOD.md §10.10.
+"""Convergence of the flapping run's mean C_T and eta (slow; make test-all). docs/method.md §12.
 
 The default case (s/c = 4, h0 = c, St = 0.3, pitch 30 deg at +90 deg, free wake) at N_c = 24 per
 side, N_s = 16, 40 steps a period, 3 periods. Measured (C_T, eta):
 base (0.20826, 0.77137); dt/2 (0.21180, 0.76987): +1.7%, -0.2%; N_s x 2 (0.20614, 0.77172):
 -1.0%, +0.05%; core radius 0.025 c and 0.1 c: changes below 0.05%; 4 periods instead of 3:
--0.02%. Chordwise, the pressure-integrated thrust needs a fine mesh (RC8): N_c = 24 / 48 / 96 give
+-0.02%. Chordwise, the pressure-integrated thrust needs a fine mesh (docs/method.md §12.1): N_c = 24 / 48 / 96 give
 C_T 0.20826 / 0.19723 / 0.19380 and eta 0.77137 / 0.74656 / 0.73950, so the 2% criterion holds
 from N_c = 48 (-1.7%, -0.95%) and not from 24 (-5.3%, -3.2%).
 """

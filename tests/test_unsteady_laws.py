@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from tbem.config import Case, load_case
+from tbem.pitch_laws import PITCH_LAWS
 from tbem.results import summary
 from tbem.unsteady import Simulation
 
@@ -87,3 +88,21 @@ def test_active_and_passive_laws_run_on_a_heave_series(tmp_path, pitch):
         beta = np.arctan(np.abs(sim.history["hdot"]) / case.flow.speed)
         assert np.all(sim.history["theta"][beta <= np.radians(7.0)] == 0.0)
         assert np.max(np.abs(sim.history["alpha"])) <= np.radians(7.0) + 1e-12
+
+
+@pytest.mark.parametrize("name", sorted(PITCH_LAWS))
+def test_every_registered_law_runs_and_declares_its_outputs(name):
+    """The registry drives the solver and the outputs alike: each law's example runs, and the
+    summary's eta is on the power the law declares, with the law's own fields and history series."""
+    from tbem.results import history_dataset
+
+    law = PITCH_LAWS[name]
+    sim = Simulation(Case.from_dict({"pitch": law.example, "numerics": NUMERICS}))
+    sim.run()
+    s = summary(sim)
+    assert s["pitch"]["law"] == name and s["eta_definition"] == sim.pitch_law.power_definition
+    expected = s["eta_hydro"] if law.actuated else s["eta_heave"]
+    assert s["eta"] == expected
+    ds = history_dataset(sim)
+    for variable in sim.pitch_law.history_variables(sim.history):
+        assert variable in ds and ds[variable].attrs["units"]

@@ -2,7 +2,7 @@
 
 Lengths are fractions of the chord unless stated. The thickness law is Abbott & von Doenhoff's
 with the closed-trailing-edge coefficient (-0.1036 instead of -0.1015), so that upper and lower
-surfaces meet in one trailing-edge point (METHOD.md §2).
+surfaces meet in one trailing-edge point (docs/method.md §2).
 """
 
 from __future__ import annotations
@@ -102,7 +102,7 @@ def cosine_spacing(num_panels: int) -> np.ndarray:
 
 
 def section_ring(section: Naca4, num_chordwise: int) -> np.ndarray:
-    """Closed section outline from the lower TE around the LE to the upper TE (METHOD.md §2).
+    """Closed section outline from the lower TE around the LE to the upper TE (docs/method.md §2).
 
     Parameters
     ----------

@@ -4,7 +4,7 @@ A :class:`StructuredSurface` is a grid of nodes ``X[i, j]`` (i = 0..n_i, j = 0..
 are the panels (i, j), numbered ``k = i * n_j + j``. Panel corners are
 ``P1 = X[i, j], P2 = X[i, j+1], P3 = X[i+1, j+1], P4 = X[i+1, j]``; if that order makes the
 enclosed volume negative, the corner order is reversed so that every normal points into the
-fluid (METHOD.md §2). ``periodic_i`` says whether the i-direction closes on itself (a sphere's
+fluid (docs/method.md §2). ``periodic_i`` says whether the i-direction closes on itself (a sphere's
 longitude); a wing's i-direction is cut at the trailing edge, where finite differences must
 never reach across.
 """

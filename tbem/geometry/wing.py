@@ -1,4 +1,4 @@
-"""Closed rectangular wings of NACA 4-digit section (METHOD.md §2).
+"""Closed rectangular wings of NACA 4-digit section (docs/method.md §2).
 
 Body frame B: origin on the pitch axis, x chordwise (LE -> TE), y normal to the chord (heave
 direction), z spanwise; the LE is at ``x = -pitch_axis * chord``. The node grid is
@@ -25,7 +25,7 @@ SPANWISE_SPACINGS = ("cosine", "uniform")
 
 
 def default_num_spanwise(span_over_chord: float) -> int:
-    """METHOD.md §11 default N_s = 5 s/c + 10 (20/30/40 for s/c = 2/4/6)."""
+    """docs/method.md §13 default N_s = 5 s/c + 10 (20/30/40 for s/c = 2/4/6)."""
     return int(round(5.0 * span_over_chord + 10.0))
 
 

@@ -1,7 +1,7 @@
 """The one place that initialises Taichi.
 
 ``init`` is called by entry points (the CLI, benchmarks, study scripts) and by the test
-fixtures, never at import (PLATFORM.md: one ``ti.init`` per process; a second one resets the
+fixtures, never at import (Taichi allows one ``ti.init`` per process; a second one resets the
 runtime). Library code only calls :func:`require_initialized`, which refuses to run a kernel in a
 runtime that Taichi would otherwise auto-initialise in float32.
 

@@ -1,6 +1,6 @@
 """Vortex-core models that desingularise the Biot-Savart law of a straight segment.
 
-METHOD.md §5.3: the segment kernel ``K = (r1 x r2) r0·(r1/|r1| - r2/|r2|) / |r1 x r2|²`` is
+docs/method.md §5.4: the segment kernel ``K = (r1 x r2) r0·(r1/|r1| - r2/|r2|) / |r1 x r2|²`` is
 regularised as
 
 * Vatistas (order n): ``|r1 x r2|²`` -> ``(|r1 x r2|^{2n} + (r_c |r0|)^{2n})^{1/n}``

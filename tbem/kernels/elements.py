@@ -1,7 +1,7 @@
 """Taichi building blocks: one ``@ti.func`` per physical element, float64, written once.
 
 Every function here takes the receiver point ``p`` and the element's geometry as ``ti.math``
-vectors and returns the influence of a **unit** strength element. Conventions (METHOD.md §3):
+vectors and returns the influence of a **unit** strength element. Conventions (docs/method.md §3):
 
 * quad corners ``x1..x4`` counter-clockwise about the unit normal ``n`` (into the fluid);
 * doublet potential ``phi = mu Omega / (4 pi)`` with the signed solid angle ``Omega > 0`` on the
@@ -49,7 +49,7 @@ def quad_solid_angle_rel(r1: vec3, r2: vec3, r3: vec3, r4: vec3, l1: ti.f64, l2:
 
     The quad is split into (x1,x2,x3) + (x1,x3,x4). The two half-angles are added as one complex
     product, ``atan2(n1 d2 + n2 d1, d1 d2 - n1 n2)``, which saves one ``atan2`` (the kernel's
-    bottleneck, PLATFORM.md); the branch is restored from the signs of the two numerators, so
+    bottleneck, measured in benchmarks/bench_kernels.py); the branch is restored from the signs of the two numerators, so
     the result equals the sum of the two triangle solid angles everywhere off the panel (on the
     panel itself the solver sets the self-influence).
     """
@@ -123,10 +123,10 @@ def source_quad_terms(p: vec3, q1: vec3, q2: vec3, q3: vec3, q4: vec3, n: vec3) 
 def source_quad_integral(p: vec3, q1: vec3, q2: vec3, q3: vec3, q4: vec3, n: vec3) -> ti.f64:
     """``int dS / r`` over the flat quad q1..q4 (projected corners) with unit normal n. [m]
 
-    Katz & Plotkin (2001) eq. 10.89 written orientation-free (METHOD.md §3):
+    Katz & Plotkin (2001) eq. 10.89 written orientation-free (docs/method.md §3):
     ``sum_e s_e L_e - z Omega'``, with ``s_e = ((q_b - q_a) x (p - q_a))·n / d_e`` the signed
     in-plane distance (> 0 inside), ``z = (p - q1)·n`` and ``Omega'`` the solid angle of the
-    flat panel (RC6: not of the true corners).
+    flat panel (docs/method.md §3.4: not of the true corners).
     """
     t = source_quad_terms(p, q1, q2, q3, q4, n)
     return t[0] - t[2] * t[1]
@@ -164,7 +164,7 @@ def source_quad_velocity(p: vec3, q1: vec3, q2: vec3, q3: vec3, q4: vec3, n: vec
 @ti.func
 def _core_denominator(cross2: ti.f64, r02: ti.f64, core_radius: ti.f64, core_model: ti.template(),
                       core_exponent: ti.f64) -> ti.f64:
-    """``|r1 x r2|²`` regularised by the core model (compile-time choice; METHOD.md §5.3)."""
+    """``|r1 x r2|²`` regularised by the core model (compile-time choice; docs/method.md §5.4)."""
     den = cross2
     if ti.static(core_model == 1):  # Vatistas of order n
         c2 = core_radius * core_radius * r02

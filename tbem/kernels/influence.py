@@ -1,6 +1,6 @@
 """Thin Taichi kernels over :mod:`tbem.kernels.elements`, with NumPy-in / NumPy-out wrappers.
 
-Naming (CONVENTIONS.md §2.2): ``*_matrix`` returns the (M, N) influence of unit-strength
+Naming: ``*_matrix`` returns the (M, N) influence of unit-strength
 panels at M receivers; a bare name returns the sum over panels weighted by their strengths.
 The receivers are rows, the panels columns. Every wrapper has a twin of the same name and
 signature in :mod:`tbem.kernels.reference` (pure NumPy), and the tests keep them in parity.
@@ -12,10 +12,10 @@ evaluation exact. Between ``R`` and ``(1 + BLEND) R`` diameters the two forms ar
 smoothstep, so every kernel is continuous in the receiver position. Per-panel errors at the switch distance are measured in
 ``tests/test_kernels_analytic.py``: below 1e-3 of the point-form magnitude for flat panels at
 ``FAR_FIELD_FACTOR_POTENTIAL`` = 15 (potentials) and ``FAR_FIELD_FACTOR_VELOCITY`` = 25
-(velocities), see :mod:`tbem.kernels.panels` (review correction RC4).
+(velocities), see :mod:`tbem.kernels.panels` (docs/method.md §3.5).
 
 Every kernel is a per-receiver loop (each output written by one iteration), so results are
-bitwise reproducible across runs and thread counts (PLATFORM.md). ``ti.init`` must have been
+bitwise reproducible across runs and thread counts (tested in two processes). ``ti.init`` must have been
 called with ``default_fp=ti.f64`` (see :mod:`tbem.kernels.backend`); the wrappers check it.
 """
 
@@ -254,7 +254,7 @@ def doublet_potential_matrix(points, panels: PanelSet, *, far_field_factor=None)
     Returns
     -------
     ndarray of shape (M, N)
-        Influence coefficients C_ij [-] (METHOD.md §3; the self-influence -1/2 is set by the solver).
+        Influence coefficients C_ij [-] (docs/method.md §3; the self-influence -1/2 is set by the solver).
     """
     return _matrix(_k_doublet_potential_matrix, points, panels, far_field_factor)
 
@@ -267,7 +267,7 @@ def source_potential_matrix(points, panels: PanelSet, *, far_field_factor=None) 
     points : array_like of shape (M, 3)
         Receivers. [m]
     panels : PanelSet
-        N source panels (integrated over their projected flat quads, RC6).
+        N source panels (integrated over their projected flat quads, docs/method.md §3.4).
     far_field_factor : float or None
         Point-source form beyond this many panel diameters; None keeps it exact.
 

@@ -5,15 +5,15 @@ unit normal ``n`` (right-hand rule), so that the vector area ``a = 1/2 (P3 - P1)
 points along ``n``. Degenerate quads (two coincident corners, e.g. at the poles of a sphere)
 are allowed. Lengths are in metres; nothing here knows about wings.
 
-Definitions used by the kernels (METHOD.md §2-§3, review corrections RC4 and RC6):
+Definitions used by the kernels (docs/method.md §2-§3):
 
 * ``centroid``: the mean of the four corners, the collocation point [Hess & Smith 1967].
 * ``area_centroid``: the area-weighted centroid of the two triangles of a diagonal split, averaged
   over the two splits.
   The far-field expansions are taken about it: about the 4-node mean the far-field error
-  falls only like 1/R instead of 1/R² (RC4).
+  falls only like 1/R instead of 1/R² (docs/method.md §3.5).
 * ``projected``: the corners projected onto the plane through ``centroid`` normal to ``n``;
-  the source kernel integrates over this flat panel (RC6).
+  the source kernel integrates over this flat panel (docs/method.md §3.4).
 * ``diameter``: the longer of the two diagonals, ``max(|P3 - P1|, |P4 - P2|)``. The far-field
   switch distance is ``far_field_factor * diameter``, measured from ``area_centroid``.
 """
@@ -26,7 +26,7 @@ import numpy as np
 
 #: Far-field switch factors (in panel diameters) at which the point forms are within 1e-3 of the
 #: exact panel influence, relative to the point-form magnitude, for flat panels of aspect ratio
-#: up to ~3 (measured in tests/test_kernels_analytic.py; review correction RC4). The error falls
+#: up to ~3 (measured in tests/test_kernels_analytic.py; docs/method.md §3.5). The error falls
 #: like 1/R² for flat panels and like 1/R for warped ones.
 FAR_FIELD_FACTOR_POTENTIAL = 15.0
 FAR_FIELD_FACTOR_VELOCITY = 25.0

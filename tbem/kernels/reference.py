@@ -1,6 +1,6 @@
 """Pure-NumPy reference of :mod:`tbem.kernels.influence`: same names, same signatures.
 
-Every formula is written as in METHOD.md §3 and :mod:`tbem.kernels.elements`, on blocks of
+Every formula is written as in docs/method.md §3 and :mod:`tbem.kernels.elements`, on blocks of
 receiver x panel pairs. Vectors are tuples of three (m, n) component arrays, which is about
 2.5x faster in NumPy than stacked (m, n, 3) arrays (no cross-product temporaries) and keeps the
 code close to the Taichi elements. It serves the parity tests, debugging, the benchmark

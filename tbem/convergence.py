@@ -1,0 +1,147 @@
+"""Error bars by refinement: a case on a ladder of three time steps and three meshes.
+
+docs/method.md §12. For each numerical knob (the time step; the panel mesh) the case runs at
+three levels refined by a factor r = 2 (steps per period x2; chordwise and spanwise panels x2),
+and for each figure f (C_T, C_P, eta) with values f_1, f_2, f_3 (coarse to fine):
+
+    d_1 = f_2 - f_1,  d_2 = f_3 - f_2,
+    observed order p = log_r(d_1 / d_2)  (when d_1 / d_2 > 1: monotone, converging),
+    Richardson limit f_inf = f_3 + d_2 / (r^p - 1),  error estimate |f_inf - f_3|.
+
+When the ladder does not converge monotonically (d_1 / d_2 <= 1, or a sign change) no order is
+claimed and the error estimate is the largest change on the ladder, |d_1| or |d_2|. By default
+the ladder *coarsens* the case as given (the case is the finest level, the others cost 1/2 and
+1/4 of it in time, 1/16 and 1/256 of its matrix work in the mesh), so it is cheap enough to run on
+any case; ``refine=True`` refines it instead.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+from tbem.validation import InputError
+
+FIGURES = ("C_T", "C_P", "eta")
+KNOBS = ("time", "mesh")
+RATIO = 2
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """The Richardson analysis of one figure along one ladder.
+
+    Attributes
+    ----------
+    values : tuple of float
+        f_1, f_2, f_3, coarse to fine.
+    order : float or None
+        Observed order p (None when the ladder is not monotone).
+    extrapolated : float or None
+        f_inf (None when the ladder is not monotone).
+    error : float
+        Estimated error of the finest value, |f_inf - f_3| or the largest change. [same as f]
+    """
+
+    values: tuple
+    order: float | None
+    extrapolated: float | None
+    error: float
+
+    @property
+    def relative_error(self) -> float:
+        """error / |f_3|."""
+        return self.error / abs(self.values[-1]) if self.values[-1] else math.inf
+
+    def to_dict(self) -> dict:
+        return {"values": list(self.values), "order": self.order, "extrapolated": self.extrapolated,
+                "error": self.error, "relative_error": self.relative_error}
+
+
+def richardson(values, ratio: float = RATIO) -> Estimate:
+    """Observed order, Richardson limit and error estimate of three values, coarse to fine."""
+    f1, f2, f3 = (float(v) for v in values)
+    d1, d2 = f2 - f1, f3 - f2
+    if d2 == 0.0:
+        return Estimate((f1, f2, f3), None if d1 else math.inf, f3, 0.0)
+    q = d1 / d2
+    if q > 1.0:
+        p = math.log(q) / math.log(ratio)
+        limit = f3 + d2 / (ratio**p - 1.0)
+        return Estimate((f1, f2, f3), p, limit, abs(limit - f3))
+    return Estimate((f1, f2, f3), None, None, max(abs(d1), abs(d2)))
+
+
+def ladder_cases(case, knob: str, refine: bool = False) -> list:
+    """The three cases of one ladder, coarse to fine (the given case is the finest unless refine)."""
+    if knob not in KNOBS:
+        raise InputError(f"knob = {knob!r} is unknown: choose one of {list(KNOBS)}")
+    nm = case.numerics
+    levels = (0, 1, 2) if refine else (-2, -1, 0)
+    out = []
+    for level in levels:
+        f = float(RATIO) ** level
+        if knob == "time":
+            spp = nm.steps_per_period * f
+            if spp < 8 or spp != int(spp):
+                raise InputError(f"numerics.steps_per_period = {nm.steps_per_period} cannot be coarsened twice by "
+                                 f"{RATIO} (needs a multiple of {RATIO**2} and >= {8 * RATIO**2}); give more steps or "
+                                 "refine instead")
+            changes = {"steps_per_period": int(spp)}
+        else:
+            nc, ns = nm.chordwise * f, nm.spanwise * f
+            if nc < 4 or ns < 4 or nc != int(nc) or ns != int(ns):
+                raise InputError(f"numerics.chordwise = {nm.chordwise}, spanwise = {nm.spanwise} cannot be coarsened "
+                                 f"twice by {RATIO} (needs multiples of {RATIO**2} and >= {4 * RATIO**2}); refine instead")
+            changes = {"chordwise": int(nc), "spanwise": int(ns)}
+        out.append(dataclasses.replace(case, numerics=dataclasses.replace(nm, **changes)))
+    return out
+
+
+def converge(case, *, knobs=KNOBS, refine: bool = False, run=None, progress=None) -> dict:
+    """Run the ladders of ``case`` and return the analysis as a JSON-ready dict.
+
+    Parameters
+    ----------
+    case : Case
+        The case (the finest level unless ``refine``).
+    knobs : sequence of {"time", "mesh"}
+        Which ladders to run.
+    refine : bool
+        Refine the case twice instead of coarsening it twice.
+    run : callable or None
+        ``run(case) -> summary dict`` (default: a tbem.unsteady.Simulation and tbem.results.summary).
+    progress : callable or None
+        ``progress(knob, level, case)`` before each run.
+    """
+    if run is None:
+        run = _run_case
+    ladders = {knob: ladder_cases(case, knob, refine) for knob in knobs}  # all checks before any run
+    out = {"ratio": RATIO, "direction": "refine" if refine else "coarsen", "ladders": {}}
+    for knob, cases in ladders.items():
+        summaries = []
+        for level, c in enumerate(cases):
+            if progress is not None:
+                progress(knob, level, c)
+            summaries.append(run(c))
+        out["ladders"][knob] = {
+            "numerics": [dataclasses.asdict(c.numerics) for c in cases],
+            "seconds": [s.get("seconds_steps", 0.0) + s.get("seconds_setup", 0.0) for s in summaries],
+            "figures": {f: richardson([s[f] for s in summaries]).to_dict() for f in FIGURES},
+        }
+    out["figures"] = {}
+    for f in FIGURES:
+        finest = [out["ladders"][k]["figures"][f] for k in knobs]
+        out["figures"][f] = {"error_estimate": sum(e["error"] for e in finest),
+                             "relative_error_estimate": sum(e["relative_error"] for e in finest)}
+    return out
+
+
+def _run_case(case) -> dict:
+    from tbem.results import summary
+    from tbem.unsteady import Simulation
+
+    sim = Simulation(case)
+    sim.run()
+    return summary(sim)

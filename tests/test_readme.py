@@ -1,0 +1,70 @@
+"""The README's quoted outputs are what the code prints (so they cannot drift).
+
+The README marks each quoted output with an HTML comment naming the command, e.g.
+``<!-- output: steady -->`` before a fenced block. This test runs the same command in-process and
+compares the block line by line, with the figures that depend on the machine (timings) masked.
+To refresh the blocks after an intended change: ``python tests/test_readme.py --update``.
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+
+import pytest
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+COMMANDS = {
+    "steady": ["steady", "--span-over-chord", "4", "--alpha-deg", "5", "--out", "{out}/steady"],
+    "run": ["run", "--out", "{out}/default", "--quiet"],
+}
+BLOCK = re.compile(r"<!-- output: (\w+) -->\n```\n(.*?)```", re.S)
+TIMING = re.compile(r"\d+(\.\d+)? s(/step)?\b")
+
+
+def printed(name: str, out_dir: Path, capsys) -> str:
+    """What ``tbem <command>`` prints to stdout, with the output folder shown as ``runs``."""
+    from tbem.cli import main
+
+    args = [a.format(out=out_dir) for a in COMMANDS[name]]
+    assert main(args) == 0
+    return capsys.readouterr().out.replace(str(out_dir), "runs")
+
+
+def masked(text: str) -> list[str]:
+    return [TIMING.sub("<t> s", line).rstrip() for line in text.strip().splitlines()]
+
+
+def blocks() -> dict[str, str]:
+    return {m.group(1): m.group(2) for m in BLOCK.finditer(README.read_text())}
+
+
+@pytest.mark.parametrize("name", sorted(COMMANDS))
+def test_readme_output_is_what_the_command_prints(name, tmp_path, capsys):
+    quoted = blocks()
+    assert name in quoted, f"README.md has no '<!-- output: {name} -->' block"
+    assert masked(printed(name, tmp_path, capsys)) == masked(quoted[name]), \
+        "README output drifted: run `python tests/test_readme.py --update`"
+
+
+if __name__ == "__main__" and "--update" in sys.argv:
+    import contextlib
+    import io
+    import tempfile
+
+    import tbem
+    from tbem.cli import main
+
+    tbem.init()
+    text = README.read_text()
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in COMMANDS:
+            buffer = io.StringIO()
+            with contextlib.redirect_stdout(buffer):
+                assert main([a.format(out=tmp) for a in COMMANDS[name]]) == 0
+            new = buffer.getvalue().replace(tmp, "runs")
+            text = re.sub(rf"(<!-- output: {name} -->\n```\n)(.*?)(```)", lambda m: m.group(1) + new + m.group(3),
+                          text, flags=re.S)
+    README.write_text(text)
+    print("README.md blocks updated:", ", ".join(COMMANDS))
