@@ -11,11 +11,12 @@ from tbem.results import summary
 from tbem.unsteady import Simulation, SimulationDiverged
 
 
-def passive_case(steps_per_period=20, periods=2, **pitch):
+def passive_case(steps_per_period=20, periods=2, chordwise=6, **pitch):
     opts = {"law": "passive", "stiffness_over_density": 4.0}
     opts.update(pitch)
-    return Case.from_dict({"pitch": opts, "numerics": {"chordwise": 6, "spanwise": 6, "steps_per_period": steps_per_period,
-                                                        "periods": periods, "wake": "prescribed"}})
+    return Case.from_dict({"pitch": opts, "numerics": {"chordwise": chordwise, "spanwise": 6,
+                                                        "steps_per_period": steps_per_period, "periods": periods,
+                                                        "wake": "prescribed"}})
 
 
 def theta_history(case):
@@ -24,13 +25,14 @@ def theta_history(case):
     return sim, sim.history["theta"].copy()
 
 
-def test_added_inertia_is_positive_and_of_flat_plate_size():
-    """2-D flat plate about the quarter chord: I_a = (3 pi / 128) rho c⁴ s = 0.0736 rho c⁴ s; the
-    3-D thick wing with the Kutta strip has the same order ."""
-    sim = Simulation(passive_case())
-    i_a = sim.added_inertia()
+def test_added_inertia_is_the_flat_plate_value_within_thickness_and_span_effects():
+    """2-D flat plate about the quarter chord: I_a = (3 pi / 128) rho c⁴ s = 295 kg m² for s/c = 4.
+    The BEM's own (no wake) added inertia of the thick 3-D wing: measured 301 / 284 / 275 kg m² at
+    N_c = 6 / 12 / 24 (N_s = 6), converging (changes -17, -9): 0.93-1.02 of the plate's, the
+    section's thickness raising it and the finite span lowering it. Tolerance: 0.85-1.10."""
+    sim = Simulation(passive_case(chordwise=12))
     flat = 3 * np.pi / 128 * 1000.0 * 1.0 * 4.0
-    assert 0.3 * flat < i_a < 2.0 * flat
+    assert 0.85 * flat < sim.added_inertia() < 1.10 * flat
 
 
 def test_explicit_coupling_diverges_for_a_light_wing_and_says_so():

@@ -25,16 +25,25 @@ def theodorsen_c(k):
     return hankel2(1, k) / (hankel2(1, k) + 1j * hankel2(0, k))
 
 
-def mid_span_forces(sim, nc, ns):
-    """Run the simulation; return the mid-span sectional force history (steps, 3) [N/m]."""
+def mid_span_loads(sim, nc, ns):
+    """Run the simulation; return the mid-span sectional force (steps, 3) [N/m] and nose-up
+    moment about the pitch axis (steps,) [N m/m] histories, from the solver's panel forces."""
     mid = [ns // 2 - 1, ns // 2]
     z = sim.te_body[:, 2]
     width = z[mid[-1] + 1] - z[mid[0]]
-    out = []
+    forces, moments = [], []
     while sim.proceed:
         r = sim.step()
-        out.append(r.loads.panel_force.reshape(2 * nc, ns, 3)[:, mid].sum(axis=(0, 1)) / width)
-    return np.array(out)
+        pf = r.loads.panel_force.reshape(2 * nc, ns, 3)[:, mid]
+        arm = (sim.panels_body.centroid @ r.state.rotation.T).reshape(2 * nc, ns, 3)[:, mid]
+        forces.append(pf.sum(axis=(0, 1)) / width)
+        moments.append(-np.cross(arm, pf)[..., 2].sum() / width)
+    return np.array(forces), np.array(moments)
+
+
+def mid_span_forces(sim, nc, ns):
+    """The mid-span sectional force history (steps, 3) [N/m] of :func:`mid_span_loads`."""
+    return mid_span_loads(sim, nc, ns)[0]
 
 
 def harmonic_case(k, h0, theta0_deg, nc, ns=16, spp=40, span=20.0):
@@ -136,16 +145,7 @@ def test_pitch_moment_and_power_match_theodorsen():
     k, nc, spp, ns = 0.5, 32, 40, 16
     case = harmonic_case(k, 1e-6, 2.0, nc, spp=spp)  # the heave only sets the frequency here
     sim = Simulation(case)
-    mid = [ns // 2 - 1, ns // 2]
-    z = sim.te_body[:, 2]
-    width = z[mid[-1] + 1] - z[mid[0]]
-    moments = []
-    while sim.proceed:
-        r = sim.step()
-        arm = (sim.panels_body.centroid @ r.state.rotation.T).reshape(2 * nc, ns, 3)[:, mid]
-        pf = r.loads.panel_force.reshape(2 * nc, ns, 3)[:, mid]
-        moments.append(-np.cross(arm, pf)[..., 2].sum() / width)  # nose up, about the pitch axis
-    m = np.array(moments)[3 * spp:]
+    m = mid_span_loads(sim, nc, ns)[1][3 * spp:]
     t = sim.history["t"][3 * spp:]
     thd, thdd = sim.history["thetadot"][3 * spp:], sim.history["thetaddot"][3 * spp:]
     b = CHORD / 2

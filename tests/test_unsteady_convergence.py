@@ -1,12 +1,9 @@
 """Convergence of the flapping run's mean C_T and eta (slow; make test-all). docs/method.md §12.
 
-The default case (s/c = 4, h0 = c, St = 0.3, pitch 30 deg at +90 deg, free wake) at N_c = 24 per
-side, N_s = 16, 40 steps a period, 3 periods. Measured (C_T, eta):
-base (0.20826, 0.77137); dt/2 (0.21180, 0.76987): +1.7%, -0.2%; N_s x 2 (0.20614, 0.77172):
--1.0%, +0.05%; core radius 0.025 c and 0.1 c: changes below 0.05%; 4 periods instead of 3:
--0.02%. Chordwise, the pressure-integrated thrust needs a fine mesh (docs/method.md §12.1): N_c = 24 / 48 / 96 give
-C_T 0.20826 / 0.19723 / 0.19380 and eta 0.77137 / 0.74656 / 0.73950, so the 2% criterion holds
-from N_c = 48 (-1.7%, -0.95%) and not from 24 (-5.3%, -3.2%).
+The default kinematics (s/c = 4, h0 = c, St = 0.3, pitch 30 deg at +90 deg, free wake). Base: N_c =
+24 per side, N_s = 16, 40 steps a period, 3 periods: C_T 0.22232, eta 0.77285; 80 steps a period
+0.22430, 0.77101 (+0.9%, -0.2%); 160: 0.22574, 0.77003. Each variant below must stay within 2%
+of the base; chordwise from 48 on as well.
 """
 
 import dataclasses
@@ -64,3 +61,41 @@ def test_free_wake_stays_symmetric_at_a_fine_mesh():
     s = summary(sim)
     assert abs(s["side_force_mean"]) < 1e-6 * s["thrust_mean"]
     assert abs(s["lift_mean"]) < 1e-3 * s["thrust_mean"]
+
+
+def _ladder(numerics, key, values):
+    out = []
+    for v in values:
+        sim = Simulation(Case(numerics=NumericsConfig(**{**numerics, key: v})))
+        sim.run()
+        out.append(summary(sim)["C_T"])
+    return out
+
+
+COARSE = dict(chordwise=12, spanwise=10, periods=3)
+
+
+def test_time_convergence_without_a_knob_prescribed_wake():
+    """No Kutta strip: with the wake convected at U, C_T does not move with dt. Measured 0.28862,
+    0.28857, 0.28863 at 40 / 80 / 160 steps a period (the strip gave 0.2623 -> 0.2751)."""
+    ct = _ladder({**COARSE, "wake": "prescribed"}, "steps_per_period", (40, 80, 160))
+    assert max(ct) - min(ct) < 1e-3 * ct[-1]
+
+
+def test_time_convergence_free_wake_observed_order():
+    """Free wake: C_T 0.28304, 0.28435, 0.28511 at 40 / 80 / 160 steps a period; the changes fall
+    by 0.58 (observed order 0.8) and the 40-step value is 1.1% below the Richardson limit.
+    Tolerances: ratio of the changes below 0.7 (first order is 0.5), 40 steps within 2%."""
+    from tbem.convergence import richardson
+
+    e = richardson(_ladder({**COARSE, "wake": "free"}, "steps_per_period", (40, 80, 160)))
+    assert e.order is not None and (e.values[2] - e.values[1]) / (e.values[1] - e.values[0]) < 0.7
+    assert abs(e.values[0] - e.extrapolated) < 0.02 * abs(e.extrapolated)
+
+
+def test_wake_resolution_is_not_a_knob_in_the_answer():
+    """Halving or doubling R (sub-rows no longer than 1/R of their distance from the TE) moves C_T
+    by less than 1% at 80 steps a period: measured 0.28831 / 0.28857 / 0.28865 at R = 5 / 10 / 20
+    (prescribed wake); the free wake is checked here."""
+    ct = _ladder({**COARSE, "wake": "free", "steps_per_period": 80}, "wake_resolution", (5, 10, 20))
+    assert max(abs(ct[0] - ct[1]), abs(ct[2] - ct[1])) < 0.01 * ct[1]

@@ -14,13 +14,15 @@ NUMERICS = {"chordwise": 6, "spanwise": 6, "steps_per_period": 24, "periods": 2,
 
 
 def test_active_law_in_the_solver():
+    """The solver poses the body with the law's state at every step (the law's own properties are
+    tested in test_pitch_laws.py), and eta is on the whole hydrodynamic power."""
     case = Case.from_dict({"pitch": {"law": "active", "a_max_deg": 7.0}, "numerics": NUMERICS})
     sim = Simulation(case)
     sim.run()
-    alpha = sim.history["alpha"]
-    assert np.max(np.abs(alpha)) <= math.radians(7.0) + 1e-12
-    beta = np.arctan(np.abs(sim.history["hdot"]) / case.flow.speed)
-    assert np.all(sim.history["theta"][beta <= math.radians(7.0)] == 0.0)
+    states = [sim.pitch_law.at(t) for t in sim.history["t"]]
+    # to round-off: the solver reaches t_n+1 as t_n + dt
+    np.testing.assert_allclose(sim.history["theta"], [p.theta for p in states], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sim.history["thetadot"], [p.thetadot for p in states], rtol=0, atol=1e-12)
     s = summary(sim)
     # The actively driven pitch: eta on the whole hydrodynamic power, written out here from the
     # raw force and moment histories (paper eq. 3; M_theta = -M_z nose up).
@@ -83,11 +85,15 @@ def test_active_and_passive_laws_run_on_a_heave_series(tmp_path, pitch):
     sim = Simulation(case)
     sim.run()
     np.testing.assert_allclose(sim.history["h"], np.interp(sim.history["t"], t, h), atol=1e-4)
-    assert np.all(np.isfinite(sim.history["force"]))
-    if pitch["law"] == "active":
-        beta = np.arctan(np.abs(sim.history["hdot"]) / case.flow.speed)
-        assert np.all(sim.history["theta"][beta <= np.radians(7.0)] == 0.0)
-        assert np.max(np.abs(sim.history["alpha"])) <= np.radians(7.0) + 1e-12
+    s = summary(sim)
+    if pitch["law"] == "active":  # the law follows the series' own heave rate
+        np.testing.assert_allclose(sim.history["theta"], [sim.pitch_law.at(t).theta for t in sim.history["t"]],
+                                   rtol=0, atol=1e-12)
+        assert s["C_P_hydro"] > s["C_P_heave"]  # the driven pitch works against the quarter-chord damping
+    else:  # strong coupling under an irregular heave: the equation of motion holds at every step
+        law, h = sim.pitch_law, sim.history
+        residual = law.inertia * h["thetaddot"] + law.damping * h["thetadot"] + law.stiffness * h["theta"] - h["pitch_moment"]
+        assert np.max(np.abs(residual[1:])) < 1e-6 * np.max(np.abs(h["pitch_moment"]))
 
 
 @pytest.mark.parametrize("name", sorted(PITCH_LAWS))
