@@ -43,10 +43,10 @@ CONVERGED_CHORDWISE = 48
 #: (tens of % on coarse chordwise meshes, below 16 per side).
 COARSE_CHORDWISE = 20
 
-CHORDWISE_DEFAULT_CASE = MeasuredChange("chordwise 24 -> 48", "the default case", -0.053, -0.032)
-CHORDWISE_PASSIVE_CASE = MeasuredChange("chordwise 20 -> 40", "the passive s/c = 4 paper case", -0.13, -0.11)
+CHORDWISE_DEFAULT_CASE = MeasuredChange("chordwise 24 -> 48", "the default case", -0.055, -0.033)
+CHORDWISE_PASSIVE_CASE = MeasuredChange("chordwise 20 -> 40", "the passive s/c = 4 paper case", -0.132, -0.110)
 
 #: Steps a period below which the active law's C_T and eta are not converged in the time step.
 ACTIVE_LAW_STEPS = 80
-ACTIVE_LAW_TIME_STEP = MeasuredChange("40 -> 80 steps a period", "the active s/c = 4, A = 7 deg paper case",
-                                      +0.065, +0.095)
+ACTIVE_LAW_TIME_STEP = MeasuredChange("40 -> 80 steps a period", "the active s/c = 4, A = 7 deg case (N_c 12)",
+                                      +0.010, +0.066)

@@ -125,50 +125,67 @@ class HeaveConfig:
         return self.frequency if self.frequency is not None else self.strouhal * speed / (2.0 * self.amplitude)
 
 
-@dataclass(frozen=True)
+def pitch_keys() -> list[str]:
+    """Every key a registered pitch law takes (the keys a ``[pitch]`` table may hold, with ``law``)."""
+    return sorted({"law"} | {key for law in PITCH_LAWS.values() for key in law.config_keys})
+
+
 class PitchConfig:
-    """Pitch law and its parameters (``law`` = "harmonic", "active" or "passive").
+    """Pitch law and its parameters, ``law`` = a name in :data:`tbem.pitch_laws.PITCH_LAWS`.
 
-    harmonic: theta = theta0 sin(2 pi f t + psi): ``amplitude_deg`` (30), ``phase_deg`` (90).
-    active (paper eqs. 6-8): ``a_max_deg`` A in (0, 90), ``variant`` "seed" (default) or "exact".
-    passive (paper eq. 4, about the pitch axis): ``stiffness`` K [N m/rad] or
-    ``stiffness_over_density`` K/rho [m⁵/(s² rad)] as on the paper's charts (dimensional);
-    ``damping_ratio`` zeta (1: critical, C = 2 zeta sqrt(I K), eq. 5); ``inertia`` I [kg m²] or an
-    aluminium shell of ``shell_thickness`` t_sh [m] (default 0.01 c) and ``shell_density``
-    (2700 kg/m³); ``coupling`` "added-inertia" (default, stable) or "explicit" (the paper's).
+    The keys, their checks and their defaults belong to the law (``config_keys``, ``resolve``), so a
+    new law is one class in :mod:`tbem.pitch_laws`; this config only holds the values, defaults
+    filled in, and reads them as attributes (None for a key of another law). Frozen and hashable.
 
-    Which keys a law takes, and their checks, belong to the law (:mod:`tbem.pitch_laws`).
+    harmonic: ``amplitude_deg`` (30), ``phase_deg`` (90). active (paper eqs. 6-8): ``a_max_deg`` A in
+    (0, 90), ``variant`` "seed" (default) or "exact". passive (paper eq. 4): ``stiffness`` K
+    [N m/rad] or ``stiffness_over_density`` K/rho [m⁵/(s² rad)]; ``damping_ratio`` zeta (1);
+    ``inertia`` I [kg m²] or an aluminium shell ``shell_thickness`` t_sh [m] (0.01 c) and
+    ``shell_density`` (2700 kg/m³); ``coupling`` "strong" (default), "added-inertia" or "explicit".
     """
 
-    law: str = "harmonic"
-    amplitude_deg: float | None = None
-    phase_deg: float | None = None
-    a_max_deg: float | None = None
-    variant: str | None = None
-    stiffness: float | None = None
-    stiffness_over_density: float | None = None
-    damping_ratio: float | None = None
-    inertia: float | None = None
-    shell_thickness: float | None = None
-    shell_density: float | None = None
-    coupling: str | None = None
+    __slots__ = ("law", "_values")
 
-    def __post_init__(self):
-        require_text("pitch.law", self.law)
-        require_choice("pitch.law", self.law, PITCH_LAWS)
-        law = PITCH_LAWS[self.law]
-        given = {f.name for f in dataclasses.fields(self) if f.name != "law" and getattr(self, f.name) is not None}
-        stray = sorted(given - set(law.config_keys))
+    def __init__(self, law: str = "harmonic", **values) -> None:
+        require_text("pitch.law", law)
+        require_choice("pitch.law", law, PITCH_LAWS)
+        klass = PITCH_LAWS[law]
+        given = {k: v for k, v in values.items() if v is not None}
+        stray = sorted(set(given) - set(klass.config_keys))
         if stray:
-            raise InputError(f"key(s) {stray} do not apply to pitch law {self.law!r}: its keys are "
-                             f"{sorted(law.config_keys)}")
+            unknown = sorted(set(stray) - set(pitch_keys()))
+            if unknown:
+                raise InputError(f"unknown key(s) {unknown} in [pitch]: allowed keys are {pitch_keys()}")
+            raise InputError(f"key(s) {stray} do not apply to pitch law {law!r}: its keys are "
+                             f"{sorted(klass.config_keys)}")
         for key in ("variant", "coupling"):
-            if getattr(self, key) is not None:
-                require_text(f"pitch.{key}", getattr(self, key))
-        # The law checks its keys and names its defaults; this config records them (its own
-        # __post_init__ is the only place that sets a field of a frozen config).
-        for key, value in law.resolve(self).items():
-            object.__setattr__(self, key, value)
+            if key in given:
+                require_text(f"pitch.{key}", given[key])
+        object.__setattr__(self, "law", law)
+        object.__setattr__(self, "_values", dict(given))
+        # The law checks its keys and names its defaults; the config records them.
+        self._values.update(klass.resolve(self))
+
+    def __getattr__(self, name):
+        if name.startswith("_") or name not in pitch_keys():
+            raise AttributeError(f"PitchConfig has no attribute {name!r}")
+        return self._values.get(name)
+
+    def __setattr__(self, name, value):
+        raise dataclasses.FrozenInstanceError(f"cannot assign to field {name!r}")
+
+    def as_dict(self) -> dict:
+        """{"law": ..., key: value} with the defaults the law filled in."""
+        return {"law": self.law, **self._values}
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, PitchConfig) and self.as_dict() == other.as_dict()
+
+    def __hash__(self) -> int:
+        return hash(tuple(sorted(self.as_dict().items())))
+
+    def __repr__(self) -> str:
+        return "PitchConfig(" + ", ".join(f"{k}={v!r}" for k, v in self.as_dict().items()) + ")"
 
 
 @dataclass(frozen=True)
@@ -236,8 +253,11 @@ class Case:
 
     def to_dict(self) -> dict:
         """Nested plain dict (round-trips through :meth:`from_dict`; stored in every output)."""
-        return {s.name: {k: v for k, v in dataclasses.asdict(getattr(self, s.name)).items() if v is not None}
-                for s in dataclasses.fields(self)}
+        def table(part):
+            values = part.as_dict() if isinstance(part, PitchConfig) else dataclasses.asdict(part)
+            return {k: v for k, v in values.items() if v is not None}
+
+        return {s.name: table(getattr(self, s.name)) for s in dataclasses.fields(self)}
 
     @classmethod
     def from_dict(cls, data: dict) -> "Case":
@@ -255,7 +275,7 @@ class Case:
             values = data.get(name, {})
             if not isinstance(values, dict):
                 raise InputError(f"[{name}] must be a table of keys, got {values!r}")
-            allowed = {f.name for f in dataclasses.fields(klass)}
+            allowed = set(pitch_keys()) if klass is PitchConfig else {f.name for f in dataclasses.fields(klass)}
             bad = sorted(set(values) - allowed)
             if bad:
                 raise InputError(f"unknown key(s) {bad} in [{name}]: allowed keys are {sorted(allowed)}")

@@ -17,7 +17,8 @@ docs/method.md §4-§6. :meth:`Simulation.step` runs one time step t_n = n dt as
 5. **convect** every free wake node with U e_x plus the velocity induced by the body sources and
    all doublet sheets (vortex rings with a Vatistas core; free wake), or with U e_x alone
    (prescribed wake), by Adams-Bashforth 2 (:class:`tbem.wake.Wake`); the trailing-edge nodes
-   leave with the fluid: V_B + the mean of the upper and lower trailing-edge surface velocities;
+   leave with the fluid velocity half-way along the newest panel (a midpoint rule for their
+   first step: at a finite-angle trailing edge the fluid itself is at rest relative to the body);
 6. **advance** the pitch law to t_{n+1} with the moment M_theta(t_n);
 7. **release** the newest panel into the sheet as a frozen row at its mean strength
    (mu_K^n + mu_K^(n-1)) / 2, so that the shed circulation stays where the linear panel put it.
@@ -45,6 +46,21 @@ from tbem.resources import largest_panel_count, require_memory, simulation_memor
 from tbem.timediff import backward_derivative
 from tbem.wake import Wake, sheet_corners
 from tbem.wake_evaluation import DirectEvaluator, Sheet
+
+
+def newest_panel_grading(te_panel: float, resolution: int) -> np.ndarray:
+    """Sub-row edges s_i of the newest wake panel, from 0 (the TE) to 1 (its far edge).
+
+    Geometric, ratio q = 1 + 1/R, from s_1 = ``te_panel`` / 4 (the shortest TE panel in units of the
+    newest panel's length) to 1, so every sub-row is at most about 1/R of its distance from the TE,
+    down to a quarter of the TE panel (docs/method.md §4.2).
+    """
+    q = 1.0 + 1.0 / resolution
+    first = min(max(0.25 * te_panel, 1e-9), 1.0 / (resolution + 1))
+    count = int(np.ceil(np.log(1.0 / first) / np.log(q)))
+    edges = first * q ** np.arange(count + 1)
+    edges = edges[edges < 1.0 - 0.5 * (q - 1.0) * edges]  # merge a sliver next to the far edge
+    return np.concatenate([[0.0], edges, [1.0]])
 
 
 class SimulationDiverged(RuntimeError):
@@ -124,7 +140,7 @@ class Simulation:
         num_panels = 2 * nm.chordwise * nm.spanwise if body is None else body.surface.num_panels
         num_strips = nm.spanwise if body is None else body.num_strips
         most = largest_panel_count()
-        require_memory(simulation_memory(num_panels, num_strips, self.num_steps, 3 * nm.wake_resolution),
+        require_memory(simulation_memory(num_panels, num_strips, self.num_steps, 10 * nm.wake_resolution),
                        f"a run of {num_panels} body panels and {self.num_steps} steps",
                        f"fewer panels (at most about {most} = 2 x chordwise x spanwise for the body matrices alone; "
                        f"at spanwise = {max(num_strips, 1)} that is chordwise <= {most // (2 * max(num_strips, 1))}) "
@@ -147,15 +163,15 @@ class Simulation:
         self.te_body = self.body.te_nodes
         # The sheet's strength is linear between node rows. Constant sub-rows resolve it where the
         # body is near: sub-rows no longer than 1/R of their distance from the trailing edge
-        # (R = numerics.wake_resolution; docs/method.md §4-§5). The newest panel: edges
-        # s_i = (i/M)³ from the trailing edge (s = 0) to the newest free row (s = 1), M = 3 R (the
-        # last sub-row is 3/M = 1/R of the panel long); a sub-row carries the mean of the linear
-        # strength over it, the value at its mid-s: (1 - s_mid) mu_K^n + s_mid mu_K^(n-1).
-        # The k-th frozen row behind it (k = 1, 2, ...) gets ceil(R / k) equal sub-rows, and rows
-        # from k = R on are single panels at their mean strength.
+        # (R = numerics.wake_resolution; docs/method.md §4-§5). The newest panel: edges graded
+        # geometrically by q = 1 + 1/R from s_1 = h_TE / (4 U dt) (a quarter of the shortest
+        # trailing-edge panel, closer to the TE than any collocation point) to the newest free row
+        # (s = 1); a sub-row carries the mean of the linear strength over it, the value at its
+        # mid-s: (1 - s_mid) mu_K^n + s_mid mu_K^(n-1). The k-th released row behind it (k = 1, 2,
+        # ...) gets ceil(R / k) equal sub-rows, and rows from k = R on are single panels at their mean.
         self.wake_resolution = nm.wake_resolution
-        m = 3 * nm.wake_resolution
-        self.subrow_edges = (np.arange(m + 1) / m) ** 3
+        self.subrow_edges = newest_panel_grading(
+            self.body.te_panel_length() / (self.speed * self.dt) if self.body.num_strips else 1.0, nm.wake_resolution)
         mid = 0.5 * (self.subrow_edges[1:] + self.subrow_edges[:-1])
         self.weight_current, self.weight_previous = 1.0 - mid, mid
 
@@ -357,17 +373,6 @@ class Simulation:
             wake_mu=wake.active_mu, wake_shed_time=wake.shed_time[: wake.num_rows],
         )
 
-    def _te_velocity(self, result: StepResult) -> np.ndarray:
-        """Velocity of the fluid leaving the trailing edge, at its nodes (N_s + 1, 3) [m/s]: the body
-        velocity there plus the mean of the upper and lower trailing-edge surface velocities (relative
-        to the body), so no kernel is evaluated on the body's edge."""
-        q = result.loads.q
-        strip = 0.5 * (q[self.upper] + q[self.lower])
-        node = np.empty((self.num_strips + 1, 3))
-        node[0], node[-1] = strip[0], strip[-1]
-        node[1:-1] = 0.5 * (strip[1:] + strip[:-1])
-        return result.state.point_velocity(result.state.to_frame_a(self.te_body)) + node
-
     def _convect(self, result: StepResult, sheets) -> np.ndarray:
         """Phase 5: move the free wake nodes with the t_n solution; return the trailing-edge nodes'
         velocity (their first move happens at the release)."""
@@ -381,10 +386,17 @@ class Simulation:
             newest_mu = (np.outer(self.weight_current, result.mu_kutta)
                          + np.outer(self.weight_previous, result.mu_kutta_previous)).ravel()
             doublets = [Sheet(body, result.mu), Sheet(newest, newest_mu)] + ([frozen] if frozen is not None else [])
-            velocity = self.wake_evaluator.velocity(nodes.reshape(-1, 3), doublets, [Sheet(body, result.sigma)])
+            # The TE nodes leave with the fluid velocity half-way along the newest panel (midpoint
+            # rule for their first step), evaluated with the other free nodes in one call.
+            te = state.to_frame_a(self.te_body)
+            far = self.wake.newest_nodes
+            if far is None:
+                far = te + self.dt * (np.array([self.speed, 0.0, 0.0]) - state.point_velocity(te))
+            points = np.concatenate([nodes.reshape(-1, 3), 0.5 * (te + far)])
+            velocity = self.wake_evaluator.velocity(points, doublets, [Sheet(body, result.sigma)])
             velocity[:, 0] += self.speed
-            velocity = velocity.reshape(nodes.shape)
-            te_velocity = self._te_velocity(result)
+            te_velocity = velocity[-(self.num_strips + 1):]
+            velocity = velocity[: -(self.num_strips + 1)].reshape(nodes.shape)
             self._check_velocity(np.concatenate([velocity.reshape(-1, 3), te_velocity]))
         else:
             velocity = np.broadcast_to(np.array([self.speed, 0.0, 0.0]), nodes.shape)

@@ -113,8 +113,8 @@ def test_strong_coupling_satisfies_the_equation_of_motion(strong_80):
 
 def test_coupled_response_converges_with_the_time_step():
     """Strong coupling and the linear newest wake panel: the light wing's pitch amplitude converges
-    in dt. Measured 15.06, 14.87, 14.82 deg at 40 / 80 / 160 steps a period (changes -0.19, -0.047:
-    ratio 0.25, second order); with the old Kutta strip, whose length moved with dt, the changes
+    in dt. Measured 15.05, 14.87, 14.82 deg at 40 / 80 / 160 steps a period (changes -0.184, -0.041:
+    ratio 0.22, second order); with the old Kutta strip, whose length moved with dt, the changes
     grew (13.45, 13.58, 13.97). Tolerance: each change at most 0.6 x the previous, and the
     40-step amplitude within 2% of the Richardson extrapolation."""
     amplitudes = []

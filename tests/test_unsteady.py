@@ -191,3 +191,32 @@ def test_growing_periodicity_error_stops_the_run():
     with pytest.raises(SimulationDiverged, match="period-to-period change"):
         while sim.proceed:
             sim.step()
+
+
+def test_the_wake_evaluator_is_a_seam():
+    """The time loop sees the wake only through its WakeEvaluator: an evaluator on the NumPy
+    reference kernels, passed in, reproduces the Taichi run to round-off (free wake, whole run)."""
+    from tbem.kernels import VortexCore
+    from tbem.wake_evaluation import DirectEvaluator, WakeEvaluator
+
+    class Counting(WakeEvaluator):
+        def __init__(self, inner):
+            self.inner, self.calls = inner, {"potential": 0, "velocity": 0}
+
+        def potential(self, points, doublets):
+            self.calls["potential"] += 1
+            return self.inner.potential(points, doublets)
+
+        def velocity(self, points, doublets, sources=()):
+            self.calls["velocity"] += 1
+            return self.inner.velocity(points, doublets, sources)
+
+    case = small_case("free", steps_per_period=12, periods=1)
+    a = Simulation(case)
+    a.run()
+    evaluator = Counting(DirectEvaluator("numpy", VortexCore(case.core_radius, "vatistas", 2.0)))
+    b = Simulation(case, wake_evaluator=evaluator)
+    b.run()
+    np.testing.assert_allclose(b.history["force"], a.history["force"], rtol=1e-9, atol=1e-9 * np.abs(a.history["force"]).max())
+    # steps 0 and 1 have no released panel row yet (the first one is frozen at the end of step 1)
+    assert evaluator.calls["velocity"] == 12 and evaluator.calls["potential"] == 10

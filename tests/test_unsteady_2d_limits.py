@@ -57,8 +57,8 @@ def harmonic_case(k, h0, theta0_deg, nc, ns=16, spp=40, span=20.0):
 def test_harmonic_lift_matches_theodorsen(h0, theta0_deg):
     """L' = pi rho b² (-hddot + U thetadot + (b/2) thetaddot) + 2 pi rho U b C(k) (-hdot + U theta + b thetadot)
     for heave h (up) and pitch theta (nose up) about the quarter chord (a = -1/2) [Theodorsen 1935].
-    Measured at N_c = 32, s/c = 20: |L|/|L_Th| = 1.045 (heave), 1.035 (heave + pitch); phase -0.65,
-    +0.32 deg: the thick section's +10% circulatory lift less the finite span's few %."""
+    Measured at N_c = 32, s/c = 20: |L|/|L_Th| = 1.045 (heave), 1.036 (heave + pitch); phase -0.63,
+    +0.33 deg: the thick section's +10% circulatory lift less the finite span's few %."""
     k, nc, spp = 0.5, 32, 40
     case = harmonic_case(k, h0, theta0_deg, nc, spp=spp)
     lift = mid_span_forces(Simulation(case), nc, 16)[3 * spp:, 1]
@@ -78,7 +78,7 @@ def test_harmonic_lift_matches_theodorsen(h0, theta0_deg):
 def test_plunge_thrust_and_efficiency_match_garrick():
     """C_T,c = pi k² (h0/b)² (F² + G²), eta = (F² + G²)/F [Garrick 1936]: 0.00299 and 0.636 at
     k = 0.5, h0 = 0.05 c. The pressure-integrated thrust converges slowly in N_c: measured ratios
-    1.128 / 1.056 / 1.027 (thrust) and 1.078 / 1.024 / 1.004 (eta) at N_c = 32 / 48 / 64, observed
+    1.129 / 1.056 / 1.027 (thrust) and 1.077 / 1.024 / 1.004 (eta) at N_c = 32 / 48 / 64, observed
     order 1.3, Richardson limit 1.007 (thrust). The test runs N_c = 64 at 5%."""
     k, h0, nc, spp = 0.5, 0.05, 64, 40
     case = harmonic_case(k, h0, 0.0, nc, spp=spp)
@@ -139,7 +139,7 @@ def test_pitch_moment_and_power_match_theodorsen():
     M_theta' = -pi rho b³ (U thetadot + (3/8) b thetaddot) per unit span [Theodorsen 1935], so the
     mean pitch power is <P_pitch> = -<M_theta thetadot> = pi rho b³ U <thetadot²>: the quarter-chord
     pitch damping that makes the active law's pitch power. Measured at N_c = 32, s/c = 20, k = 0.5,
-    theta0 = 2 deg: amplitude ratio 1.038, phase -1.0 deg, mean power ratio 1.041 (the thick
+    theta0 = 2 deg: amplitude ratio 1.038, phase -1.0 deg, mean power ratio 1.042 (the thick
     section's added inertia and damping exceed the flat plate's). Tolerances 5% and 4 deg, as for
     the lift."""
     k, nc, spp, ns = 0.5, 32, 40, 16

@@ -76,15 +76,15 @@ COARSE = dict(chordwise=12, spanwise=10, periods=3)
 
 
 def test_time_convergence_without_a_knob_prescribed_wake():
-    """No Kutta strip: with the wake convected at U, C_T does not move with dt. Measured 0.28862,
-    0.28857, 0.28863 at 40 / 80 / 160 steps a period (the strip gave 0.2623 -> 0.2751)."""
+    """No Kutta strip: with the wake convected at U, C_T does not move with dt. Measured 0.28854,
+    0.28846, 0.28854 at 40 / 80 / 160 steps a period (the strip gave 0.2623 -> 0.2751)."""
     ct = _ladder({**COARSE, "wake": "prescribed"}, "steps_per_period", (40, 80, 160))
     assert max(ct) - min(ct) < 1e-3 * ct[-1]
 
 
 def test_time_convergence_free_wake_observed_order():
-    """Free wake: C_T 0.28304, 0.28435, 0.28511 at 40 / 80 / 160 steps a period; the changes fall
-    by 0.58 (observed order 0.8) and the 40-step value is 1.1% below the Richardson limit.
+    """Free wake: C_T 0.28722, 0.28627, 0.28567 at 40 / 80 / 160 steps a period; the changes fall
+    by 0.63 (observed order 0.66) and the 40-step value is 0.9% above the Richardson limit.
     Tolerances: ratio of the changes below 0.7 (first order is 0.5), 40 steps within 2%."""
     from tbem.convergence import richardson
 
@@ -95,7 +95,7 @@ def test_time_convergence_free_wake_observed_order():
 
 def test_wake_resolution_is_not_a_knob_in_the_answer():
     """Halving or doubling R (sub-rows no longer than 1/R of their distance from the TE) moves C_T
-    by less than 1% at 80 steps a period: measured 0.28831 / 0.28857 / 0.28865 at R = 5 / 10 / 20
+    by less than 1% at 80 steps a period: measured 0.28827 / 0.28846 / 0.28854 at R = 5 / 10 / 20
     (prescribed wake); the free wake is checked here."""
     ct = _ladder({**COARSE, "wake": "free", "steps_per_period": 80}, "wake_resolution", (5, 10, 20))
     assert max(abs(ct[0] - ct[1]), abs(ct[2] - ct[1])) < 0.01 * ct[1]

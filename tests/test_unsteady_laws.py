@@ -112,3 +112,44 @@ def test_every_registered_law_runs_and_declares_its_outputs(name):
     ds = history_dataset(sim)
     for variable in sim.pitch_law.history_variables(sim.history):
         assert variable in ds and ds[variable].attrs["units"]
+
+
+def test_a_new_law_is_one_class():
+    """Adding a pitch law touches one file: a registered class with its keys, checks and motion
+    is enough for case files, the solver and the outputs (here a fixed incidence, as a test law)."""
+    from tbem.pitch_laws import PitchLaw, PitchState, register
+    from tbem.validation import require_real
+
+    @register
+    class FixedPitchLaw(PitchLaw):
+        name = "fixed-for-test"
+        config_keys = ("angle_deg",)
+        example = {"law": "fixed-for-test", "angle_deg": 3.0}
+
+        @classmethod
+        def resolve(cls, config):
+            require_real("pitch.angle_deg", 0.0 if config.angle_deg is None else config.angle_deg,
+                         minimum=-45.0, maximum=45.0, unit="deg")
+            return {} if config.angle_deg is not None else {"angle_deg": 0.0}
+
+        @classmethod
+        def from_case(cls, case, heave):
+            law = cls()
+            law.angle = math.radians(case.pitch.angle_deg)
+            return law
+
+        def at(self, t):
+            return PitchState(self.angle, 0.0, 0.0)
+
+    try:
+        case = Case.from_dict({"pitch": {"law": "fixed-for-test", "angle_deg": 3.0}, "numerics": NUMERICS})
+        assert case.pitch.angle_deg == 3.0 and Case.from_dict(case.to_dict()) == case
+        with pytest.raises(Exception, match="angle_deg"):
+            Case.from_dict({"pitch": {"law": "harmonic", "angle_deg": 3.0}})
+        sim = Simulation(case)
+        sim.run()
+        s = summary(sim)
+        assert s["pitch"]["law"] == "fixed-for-test" and s["eta"] == s["eta_hydro"]
+        np.testing.assert_allclose(sim.history["theta"], math.radians(3.0))
+    finally:
+        PITCH_LAWS.pop("fixed-for-test")

@@ -119,6 +119,12 @@ class WingGeometry:
         """Spanwise strips that shed wake, N_s."""
         return self.num_spanwise
 
+    def te_panel_length(self) -> float:
+        """The shortest trailing-edge panel, chordwise, upper or lower side. [m]"""
+        nodes = self.surface.nodes
+        return float(min(np.min(np.linalg.norm(nodes[0] - nodes[1], axis=1)),
+                         np.min(np.linalg.norm(nodes[-1] - nodes[-2], axis=1))))
+
     def te_bisector(self) -> np.ndarray:
         """Unit bisector of the trailing-edge wedge at each TE node, (N_s + 1, 3), pointing aft."""
         nodes = self.surface.nodes
