@@ -1,9 +1,10 @@
 """Convergence of the flapping run's mean C_T and eta (slow; make test-all). docs/method.md §12.
 
 The default kinematics (s/c = 4, h0 = c, St = 0.3, pitch 30 deg at +90 deg, free wake). Base: N_c =
-24 per side, N_s = 16, 40 steps a period, 3 periods: C_T 0.22232, eta 0.77285; 80 steps a period
-0.22430, 0.77101 (+0.9%, -0.2%); 160: 0.22574, 0.77003. Each variant below must stay within 2%
-of the base; chordwise from 48 on as well.
+24 per side, N_s = 16, 40 steps a period, 3 periods: C_T 0.23001, eta 0.77066; 80 steps a period
+0.22886, 0.76976 (-0.5%, -0.1%); 160: 0.22808, 0.76936. Chordwise 48 / 96: C_T 0.21728 / 0.21206,
+eta 0.74540 / 0.73788 (-2.4% / -1.0% from 48 to 96). Each variant below must stay within 2% of the
+base; chordwise from 48 on as well.
 """
 
 import dataclasses
