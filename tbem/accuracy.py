@@ -35,8 +35,9 @@ class MeasuredChange:
         return f"{100 * self.d_thrust:+.1f}% / {100 * self.d_eta:+.1f}% from {self.knob} on {self.case}"
 
 
-#: Panels per side from which C_T and eta change by less than 2% under chordwise refinement
-#: (default case: 48 -> 96 changes C_T by -1.7% and eta by -0.95%).
+#: Panels per side from which C_T and eta are within a few % of their chordwise limit: on the
+#: default case 48 -> 96 changes C_T by -2.4% and eta by -1.0%, and N_c = 48 is 4% (C_T) and 1.5%
+#: (eta) from the Richardson limit (docs/method.md §12.1).
 CONVERGED_CHORDWISE = 48
 
 #: Below this many panels per side the pressure-integrated thrust is far from converged
@@ -44,6 +45,7 @@ CONVERGED_CHORDWISE = 48
 COARSE_CHORDWISE = 20
 
 CHORDWISE_DEFAULT_CASE = MeasuredChange("chordwise 24 -> 48", "the default case", -0.055, -0.033)
+CHORDWISE_FINE = MeasuredChange("chordwise 48 -> 96", "the default case", -0.024, -0.010)
 CHORDWISE_PASSIVE_CASE = MeasuredChange("chordwise 20 -> 40", "the passive s/c = 4 paper case", -0.132, -0.110)
 
 #: Steps a period below which the active law's C_T and eta are not converged in the time step.

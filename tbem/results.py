@@ -21,7 +21,13 @@ import json
 import numpy as np
 
 from tbem._version import __version__
-from tbem.accuracy import CHORDWISE_DEFAULT_CASE, CHORDWISE_PASSIVE_CASE, COARSE_CHORDWISE, CONVERGED_CHORDWISE
+from tbem.accuracy import (
+    CHORDWISE_DEFAULT_CASE,
+    CHORDWISE_FINE,
+    CHORDWISE_PASSIVE_CASE,
+    COARSE_CHORDWISE,
+    CONVERGED_CHORDWISE,
+)
 
 #: Where |F_y| is below this fraction of max |F_y|, d(t) = M_z / F_y is masked (NaN).
 CENTRE_MASK_FRACTION = 0.01
@@ -145,11 +151,12 @@ def accuracy_warnings(case, law) -> list[str]:
     if nc <= COARSE_CHORDWISE:
         out.append(f"chordwise = {nc} panels per side: the pressure-integrated thrust is over-predicted on coarse "
                    f"chordwise meshes (measured {CHORDWISE_PASSIVE_CASE.quote()}), so C_T and eta are screening "
-                   f"values; use >= {CONVERGED_CHORDWISE} for converged figures")
+                   f"values; use >= {CONVERGED_CHORDWISE} (still {CHORDWISE_FINE.quote()}) and `tbem converge` "
+                   "for an error bar")
     elif nc < CONVERGED_CHORDWISE:
         out.append(f"chordwise = {nc} panels per side: C_T and eta still change by more than 2% under chordwise "
-                   f"refinement (measured {CHORDWISE_DEFAULT_CASE.quote()}); use >= {CONVERGED_CHORDWISE} for "
-                   "converged figures")
+                   f"refinement (measured {CHORDWISE_DEFAULT_CASE.quote()}); use >= {CONVERGED_CHORDWISE} (still "
+                   f"{CHORDWISE_FINE.quote()}) and `tbem converge` for an error bar")
     return out + law.warnings(case)
 
 
