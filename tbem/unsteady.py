@@ -185,6 +185,7 @@ class Simulation:
 
         self.wake = Wake(self.num_steps, self.num_strips)
         self._mu_kutta_previous = None  # mu_K^(n-1); none before the start (zero circulation)
+        self._frozen = (-1, None)  # (step, sheet): the released wake is fixed within a step
         self.n = 0
         self._mu_history: list[np.ndarray] = []
         n_t = self.num_steps
@@ -287,7 +288,9 @@ class Simulation:
         rhs = -self.system.B @ sigma
         frozen = newest = None
         if self.num_strips:
-            frozen = self.frozen_sheet()
+            if self._frozen[0] != n:  # built once a step, not once per strong-coupling trial
+                self._frozen = (n, self.frozen_sheet())
+            frozen = self._frozen[1]
             if frozen is not None:
                 rhs -= self.wake_evaluator.potential(c_a, [frozen])
             newest = self.newest_panels(state)
