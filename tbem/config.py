@@ -53,6 +53,10 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 WAKE_MODELS = ("free", "prescribed")
+#: numerics.mid_span_symmetry: "auto" solves half a mirror-symmetric wing, "off" the whole one.
+SYMMETRY_MODES = ("auto", "off")
+#: numerics.fast_wake: the hierarchical far field of the wake evaluations (docs/method.md §5.7).
+FAST_WAKE_MODES = ("auto", "on", "off")
 
 
 @dataclass(frozen=True)
@@ -193,7 +197,9 @@ class NumericsConfig:
     """Discretisation: panels per side, spanwise panels, steps per period, periods, wake model,
     vortex core radius r_c [m] (None: 0.05 chord), and the wake resolution R: near the trailing
     edge the wake's linear strength is resolved by constant sub-rows no longer than 1/R of their
-    distance from the trailing edge (docs/method.md §4)."""
+    distance from the trailing edge (docs/method.md §4). ``mid_span_symmetry`` ("auto" | "off")
+    solves half of a mirror-symmetric case (§5.6); ``fast_wake`` ("auto" | "on" | "off") evaluates
+    the wake's far field with the treecode (§5.7; "auto": above a measured size)."""
 
     chordwise: int = 20
     spanwise: int = 16
@@ -203,6 +209,8 @@ class NumericsConfig:
     core_radius: float | None = None
     wake_resolution: int = 10
     spanwise_spacing: str = "cosine"
+    mid_span_symmetry: str = "auto"
+    fast_wake: str = "auto"
 
     def __post_init__(self):
         require_int("numerics.chordwise", self.chordwise, minimum=4)
@@ -216,6 +224,10 @@ class NumericsConfig:
         require_int("numerics.wake_resolution", self.wake_resolution, minimum=2, maximum=64)
         require_text("numerics.spanwise_spacing", self.spanwise_spacing)
         require_choice("numerics.spanwise_spacing", self.spanwise_spacing, ("cosine", "uniform"))
+        require_text("numerics.mid_span_symmetry", self.mid_span_symmetry)
+        require_choice("numerics.mid_span_symmetry", self.mid_span_symmetry, SYMMETRY_MODES)
+        require_text("numerics.fast_wake", self.fast_wake)
+        require_choice("numerics.fast_wake", self.fast_wake, FAST_WAKE_MODES)
 
 
 @dataclass(frozen=True)

@@ -66,6 +66,12 @@ def _ratio(a: float, b: float) -> float:
     return a / b if b != 0 else float("nan")
 
 
+def wake_evaluations(evaluator) -> dict:
+    """Which wake evaluator ran how often: {"direct": n, "tree": m} for "auto", else {name: None}."""
+    calls = getattr(evaluator, "calls", None)
+    return dict(calls) if calls is not None else {evaluator.name: None}
+
+
 def summary(sim) -> dict:
     """Performance summary of a finished :class:`tbem.unsteady.Simulation` (JSON-ready)."""
     case, law = sim.case, sim.pitch_law
@@ -124,6 +130,10 @@ def summary(sim) -> dict:
         "period_mean_thrust": [float(x) for x in sim.period_thrusts()],
         "core_radius": case.core_radius,
         "wake_resolution": case.numerics.wake_resolution,
+        "mid_span_symmetry": case.numerics.mid_span_symmetry,
+        "solved_half_span": sim.symmetric,
+        "fast_wake": case.numerics.fast_wake,
+        "wake_evaluations": wake_evaluations(sim.wake_evaluator),
         "strouhal": case.strouhal,
         "reduced_frequency": case.reduced_frequency,
         "frequency": case.frequency,

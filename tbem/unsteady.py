@@ -39,13 +39,14 @@ from tbem.forces import Loads, PressureLoads
 from tbem.heave import heave_from_case
 from tbem.kernels import PanelSet, VortexCore, get_backend
 from tbem.kinematics import BodyState
-from tbem.morino import BodySystem
+from tbem.morino import BodySystem, MirrorBodySystem
 from tbem.pitch_laws import PITCH_LAWS, PitchDiverged, PitchState
 from tbem.records import StepRecord
 from tbem.resources import largest_panel_count, require_memory, simulation_memory
+from tbem.symmetry import MidSpanMirror
 from tbem.timediff import backward_derivative
 from tbem.wake import Wake, sheet_corners
-from tbem.wake_evaluation import DirectEvaluator, Sheet
+from tbem.wake_evaluation import Sheet, evaluator_for
 
 
 def newest_panel_grading(te_panel: float, resolution: int) -> np.ndarray:
@@ -124,7 +125,8 @@ class Simulation:
         at constant incidence); the time step still comes from the case's frequency and
         ``steps_per_period``.
     wake_evaluator : WakeEvaluator or None
-        How the sheets' potential and velocity are evaluated (None: every pair, with ``backend``).
+        How the sheets' potential and velocity are evaluated (None: as ``numerics.fast_wake``
+        says, :func:`tbem.wake_evaluation.evaluator_for`, with ``backend``).
     """
 
     def __init__(self, case, *, body=None, backend: str = "taichi", far_field: bool = True, motion=None,
@@ -154,7 +156,7 @@ class Simulation:
         self.motion = motion
         self.core = VortexCore(case.core_radius, "vatistas", 2.0)
         self.free_wake = nm.wake == "free"
-        self.wake_evaluator = wake_evaluator or DirectEvaluator(backend, self.core, far_field=far_field)
+        self.wake_evaluator = wake_evaluator or evaluator_for(nm.fast_wake, backend, self.core, far_field=far_field)
 
         surface = self.body.surface
         self.panels_body = surface.panels  # body frame
@@ -176,7 +178,13 @@ class Simulation:
         self.weight_current, self.weight_previous = 1.0 - mid, mid
 
         t0 = time.perf_counter()
-        self.system = BodySystem(self.panels_body, self.kernels)
+        #: The mid-span mirror when the case is solved on half the wing (docs/method.md §5.6), else None.
+        self.mirror = self._find_mirror(nm.mid_span_symmetry)
+        if self.mirror is not None:
+            self.system = MirrorBodySystem(self.panels_body, self.kernels, self.mirror)
+        else:
+            self.system = BodySystem(self.panels_body, self.kernels)
+        self.receivers = self.system.receivers  # collocation points the right-hand side is built at
         self.loads = PressureLoads(surface)
         self._added_inertia = None
         self.pitch_law.prepare(self.dt, self.added_inertia)
@@ -219,6 +227,27 @@ class Simulation:
         p = self.pitch_state if pitch is None else pitch
         return BodyState(t, h, hd, hdd, p.theta, p.thetadot, p.thetaddot)
 
+    @property
+    def symmetric(self) -> bool:
+        """Whether the run solves half of a mirror-symmetric wing."""
+        return self.mirror is not None
+
+    def _find_mirror(self, mode: str):
+        """The body's mid-span mirror if ``mode`` is "auto" and the case is symmetric: a structured
+        wing that is bitwise its own image about z = 0 (heave, pitch and onset lie in that plane
+        for every motion tbem models). Anything else falls back to the full solve."""
+        if mode == "off" or not self.body.num_strips:
+            return None
+        nodes = getattr(self.body.surface, "nodes", None)
+        mirror = MidSpanMirror.of_nodes(nodes) if nodes is not None else None
+        if mirror is None or mirror.num_spanwise != self.body.num_strips:
+            return None
+        strips = np.arange(self.body.num_strips)
+        if not (np.array_equal(self.body.te_lower, strips)
+                and np.array_equal(self.body.te_upper, (mirror.num_rows - 1) * mirror.num_spanwise + strips)):
+            return None
+        return mirror
+
     def added_inertia(self) -> float:
         """BEM added inertia of the body about the pitch axis, without wake (docs/method.md §7). [kg m²]
 
@@ -229,7 +258,7 @@ class Simulation:
             pb = self.panels_body
             c, n = pb.centroid, pb.normal
             sigma_theta = n[:, 0] * c[:, 1] - n[:, 1] * c[:, 0]  # n·(y, -x, 0)
-            mu_theta = -self.system.solve(self.system.B @ sigma_theta)
+            mu_theta = -self.system.solve(self.system.source_potential(sigma_theta))
             self._added_inertia = float(-self.density * np.sum(mu_theta * sigma_theta * pb.area))
         return self._added_inertia
 
@@ -248,6 +277,7 @@ class Simulation:
         near = min(rows, R - 1)
         corners = [sheet_corners(nodes[: rows - near + 1])] if rows > near else []
         mu = [wake.active_mu[: rows - near].ravel()] if rows > near else []
+        grids = [(rows - near, self.num_strips)] if rows > near else []
         for k in range(near, 0, -1):  # oldest near row first (row index rows - k)
             r = rows - k
             m = -(-R // k)
@@ -256,7 +286,8 @@ class Simulation:
             corners.append(sheet_corners(sub))
             t_mid = 0.5 * (t[1:] + t[:-1])
             mu.append((node_mu[r][None] + t_mid[:, None] * (node_mu[r + 1] - node_mu[r])[None]).ravel())
-        return Sheet(PanelSet.from_corners(np.concatenate(corners)), np.concatenate(mu))
+            grids.append((m, self.num_strips))
+        return Sheet(PanelSet.from_corners(np.concatenate(corners)), np.concatenate(mu), tuple(grids))
 
     def newest_panels(self, state: BodyState) -> PanelSet:
         """Sub-rows of the newest panel at ``state``, from the trailing edge to the newest free wake
@@ -285,17 +316,18 @@ class Simulation:
         if not np.all(np.isfinite(self.wake.active_nodes)):
             raise SimulationDiverged(f"step {n} (t = {t:.6g} s): wake nodes are not finite; likely cause: a node "
                                      "ran away (raise the core radius or reduce the time step)")
-        rhs = -self.system.B @ sigma
+        rhs = -self.system.source_potential(sigma)  # at the receivers (all panels, or half of a mirror)
+        receivers = c_a[self.receivers]
         frozen = newest = None
         if self.num_strips:
             if self._frozen[0] != n:  # built once a step, not once per strong-coupling trial
                 self._frozen = (n, self.frozen_sheet())
             frozen = self._frozen[1]
             if frozen is not None:
-                rhs -= self.wake_evaluator.potential(c_a, [frozen])
+                rhs -= self.wake_evaluator.potential(receivers, [frozen])
             newest = self.newest_panels(state)
             # Influence of the newest panel's sub-rows, per strip: W_n on mu_K^n, V_n on mu_K^(n-1).
-            d = self.kernels.doublet_potential_matrix(c_a, newest).reshape(len(c_a), -1, self.num_strips)
+            d = self.kernels.doublet_potential_matrix(receivers, newest).reshape(len(receivers), -1, self.num_strips)
             W = np.einsum("nms,m->ns", d, self.weight_current)
             if self._mu_kutta_previous is not None:  # at the start the far edge carries no circulation
                 rhs -= np.einsum("nms,m->ns", d, self.weight_previous) @ self._mu_kutta_previous
@@ -388,18 +420,26 @@ class Simulation:
             body = PanelSet.from_corners(self.body_corners(state))
             newest_mu = (np.outer(self.weight_current, result.mu_kutta)
                          + np.outer(self.weight_previous, result.mu_kutta_previous)).ravel()
-            doublets = [Sheet(body, result.mu), Sheet(newest, newest_mu)] + ([frozen] if frozen is not None else [])
+            shape = tuple(self.body.surface.shape)
+            doublets = ([Sheet(body, result.mu, (shape,)),
+                         Sheet(newest, newest_mu, ((len(self.weight_current), self.num_strips),))]
+                        + ([frozen] if frozen is not None else []))
             # The TE nodes leave with the fluid velocity half-way along the newest panel (midpoint
             # rule for their first step), evaluated with the other free nodes in one call.
             te = state.to_frame_a(self.te_body)
             far = self.wake.newest_nodes
             if far is None:
                 far = te + self.dt * (np.array([self.speed, 0.0, 0.0]) - state.point_velocity(te))
-            points = np.concatenate([nodes.reshape(-1, 3), 0.5 * (te + far)])
-            velocity = self.wake_evaluator.velocity(points, doublets, [Sheet(body, result.sigma)])
-            velocity[:, 0] += self.speed
-            te_velocity = velocity[-(self.num_strips + 1):]
-            velocity = velocity[: -(self.num_strips + 1)].reshape(nodes.shape)
+            points = np.concatenate([nodes, (0.5 * (te + far))[None]])  # (rows + 1, N_s + 1, 3)
+            if self.mirror is not None:  # half the columns; the others are their images
+                points = points[:, self.mirror.column_representatives]
+            velocity = self.wake_evaluator.velocity(points.reshape(-1, 3), doublets, [Sheet(body, result.sigma, (shape,))])
+            velocity = velocity.reshape(points.shape)
+            if self.mirror is not None:
+                velocity = self.mirror.mirror_columns(velocity)
+            velocity[..., 0] += self.speed
+            te_velocity = velocity[-1]
+            velocity = velocity[:-1]
             self._check_velocity(np.concatenate([velocity.reshape(-1, 3), te_velocity]))
         else:
             velocity = np.broadcast_to(np.array([self.speed, 0.0, 0.0]), nodes.shape)

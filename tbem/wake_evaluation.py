@@ -9,8 +9,8 @@ A step needs the doublet sheets twice:
 
 The time loop talks only to a :class:`WakeEvaluator`. :class:`DirectEvaluator` sums every pair
 with a kernel backend (Taichi or the NumPy reference), using the point forms beyond the far-field
-factors; a fast far-field scheme plugs in as another evaluator with the same two methods and is
-registered in :data:`WAKE_EVALUATORS`.
+factors; :class:`TreeEvaluator` is the Barnes-Hut treecode over the sheets' structured grids
+(docs/method.md §5.7). Both are registered in :data:`WAKE_EVALUATORS`.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ import numpy as np
 
 from tbem.kernels import NO_CORE, PanelSet, VortexCore, get_backend
 from tbem.kernels.panels import FAR_FIELD_FACTOR_POTENTIAL, FAR_FIELD_FACTOR_VELOCITY
+from tbem.kernels.tree import LEAF_SIZE, PanelTree
 
 
 @dataclass(frozen=True)
@@ -34,10 +35,18 @@ class Sheet:
         The panels, frame A. [m]
     strength : ndarray of shape (panels.num_panels,)
         mu (doublet sheets) or sigma (source sheets).
+    grids : tuple of (int, int) or None
+        The panels as consecutive structured grids of (rows, cols), each row-major (what the
+        treecode bisects); None: one column in the given order.
     """
 
     panels: PanelSet
     strength: np.ndarray
+    grids: tuple | None = None
+
+    def grid_shapes(self) -> list:
+        """The grids, or the whole sheet as one (N, 1) column."""
+        return list(self.grids) if self.grids is not None else [(self.panels.num_panels, 1)]
 
 
 class WakeEvaluator:
@@ -63,7 +72,8 @@ def _merged(sheets: Sequence[Sheet]) -> Sheet | None:
         return None
     if len(live) == 1:
         return live[0]
-    return Sheet(PanelSet.concatenate([s.panels for s in live]), np.concatenate([s.strength for s in live]))
+    return Sheet(PanelSet.concatenate([s.panels for s in live]), np.concatenate([s.strength for s in live]),
+                 tuple(g for s in live for g in s.grid_shapes()))
 
 
 class DirectEvaluator(WakeEvaluator):
@@ -106,5 +116,115 @@ class DirectEvaluator(WakeEvaluator):
         return u
 
 
-#: Wake evaluators by name (``numerics.wake_evaluator`` later; "direct" today).
-WAKE_EVALUATORS: dict[str, type] = {DirectEvaluator.name: DirectEvaluator}
+#: Opening ratio of the treecode: a cluster of radius rho is expanded beyond rho / THETA.
+THETA = 0.3
+
+
+class TreeEvaluator(WakeEvaluator):
+    """Barnes-Hut treecode over the sheets' structured grids (docs/method.md §5.7).
+
+    Each call builds the cluster tree of the (merged) sheets and their moments, O(N), and walks
+    it from every receiver: O(M log N) instead of O(M N). The near field is exact (rings with the
+    core, solid angles, source quads); the far field is the clusters' second-order expansions.
+
+    Parameters
+    ----------
+    backend : {"taichi", "numpy"}
+        Kernel backend of the traversal.
+    core : VortexCore
+        Regularisation of the rings summed exactly.
+    theta : float
+        Opening ratio in (0, 1); the truncation error of a cluster falls like theta³.
+    leaf_size : int
+        Most panels per leaf.
+    """
+
+    name = "tree"
+
+    def __init__(self, backend: str = "taichi", core: VortexCore = NO_CORE, *, theta: float = THETA,
+                 leaf_size: int = LEAF_SIZE) -> None:
+        if backend == "taichi":
+            from tbem.kernels import treecode as kernels
+        elif backend == "numpy":
+            from tbem.kernels import treecode_reference as kernels
+        else:
+            get_backend(backend)  # raises the named error
+        self.kernels = kernels
+        self.core = core
+        self.theta = float(theta)
+        self.leaf_size = int(leaf_size)
+        self._cache = (None, None)  # (sheet, tree) of the last potential call (re-used by trial solves)
+
+    def _tree(self, sheet: Sheet) -> PanelTree:
+        if self._cache[0] is sheet:
+            return self._cache[1]
+        return PanelTree.build(sheet.panels, sheet.grid_shapes(), self.leaf_size)
+
+    def potential(self, points, doublets):
+        sheet = _merged(doublets)
+        if sheet is None:
+            return np.zeros(np.asarray(points).shape[0])
+        tree = self._tree(sheet)
+        self._cache = (sheet, tree)
+        return self.kernels.tree_doublet_potential(points, tree, sheet.strength, theta=self.theta)
+
+    def velocity(self, points, doublets, sources=()):
+        u = np.zeros((np.asarray(points).shape[0], 3))
+        for s in sources:
+            if s.panels.num_panels:
+                tree = PanelTree.build(s.panels, s.grid_shapes(), self.leaf_size)
+                u += self.kernels.tree_source_velocity(points, tree, s.strength, theta=self.theta)
+        sheet = _merged(doublets)
+        if sheet is not None:
+            tree = PanelTree.build(sheet.panels, sheet.grid_shapes(), self.leaf_size)
+            u += self.kernels.tree_doublet_velocity(points, tree, sheet.strength, theta=self.theta, core=self.core)
+        return u
+
+
+#: Panels (doublets and sources of one call) from which ``fast_wake = "auto"`` uses the treecode:
+#: below it the direct sum is as fast or faster (benchmarks/bench_wake.py measures the crossover).
+AUTO_TREE_PANELS = 1500
+
+
+class AutoEvaluator(WakeEvaluator):
+    """The direct sum for small sheets, the treecode from ``threshold`` panels on (``fast_wake = "auto"``).
+
+    ``calls`` counts the evaluations each one did (recorded in the run's summary).
+    """
+
+    name = "auto"
+
+    def __init__(self, direct: WakeEvaluator, tree: WakeEvaluator, threshold: int = AUTO_TREE_PANELS) -> None:
+        self.direct, self.tree, self.threshold = direct, tree, int(threshold)
+        self.calls = {"direct": 0, "tree": 0}
+
+    def _pick(self, sheets) -> WakeEvaluator:
+        size = sum(s.panels.num_panels for s in sheets)
+        name = "tree" if size >= self.threshold else "direct"
+        self.calls[name] += 1
+        return self.tree if name == "tree" else self.direct
+
+    def potential(self, points, doublets):
+        return self._pick(doublets).potential(points, doublets)
+
+    def velocity(self, points, doublets, sources=()):
+        return self._pick(list(doublets) + list(sources)).velocity(points, doublets, sources)
+
+
+def evaluator_for(fast_wake: str, backend: str = "taichi", core: VortexCore = NO_CORE, *,
+                  far_field: bool = True) -> WakeEvaluator:
+    """The evaluator of a ``numerics.fast_wake`` setting: "off" direct, "on" treecode, "auto" both."""
+    direct = DirectEvaluator(backend, core, far_field=far_field)
+    if fast_wake == "off":
+        return direct
+    tree = TreeEvaluator(backend, core)
+    if fast_wake == "on":
+        return tree
+    if fast_wake == "auto":
+        return AutoEvaluator(direct, tree)
+    raise ValueError(f"fast_wake = {fast_wake!r} is unknown: choose one of ['auto', 'on', 'off']")
+
+
+#: Wake evaluators by name.
+WAKE_EVALUATORS: dict[str, type] = {DirectEvaluator.name: DirectEvaluator, TreeEvaluator.name: TreeEvaluator,
+                                    AutoEvaluator.name: AutoEvaluator}

@@ -14,10 +14,10 @@ ROOT = Path(__file__).resolve().parents[1]
 LAYERS = {
     0: ["tbem._version", "tbem.validation", "tbem.frames", "tbem.accuracy", "tbem.timediff", "tbem.newmark",
         "tbem.kernels.core", "tbem.kernels.panels", "tbem.kernels.elements", "tbem.kernels.backend",
-        "tbem.io.atomic", "tbem.wake"],
+        "tbem.io.atomic", "tbem.wake", "tbem.symmetry"],
     1: ["tbem.kernels.influence", "tbem.kernels.reference", "tbem.kinematics", "tbem.heave", "tbem.resources",
-        "tbem.geometry.airfoils", "tbem.geometry.mesh", "tbem.io.vtk"],
-    2: ["tbem.kernels", "tbem.geometry.primitives", "tbem.geometry.wing", "tbem.structure",
+        "tbem.geometry.airfoils", "tbem.geometry.mesh", "tbem.io.vtk", "tbem.kernels.tree"],
+    2: ["tbem.kernels", "tbem.kernels.treecode", "tbem.kernels.treecode_reference", "tbem.geometry.primitives", "tbem.geometry.wing", "tbem.structure",
         "tbem.surface_gradient", "tbem.morino", "tbem.records"],
     3: ["tbem.pitch_laws", "tbem.forces", "tbem.wake_evaluation"],
     4: ["tbem.config", "tbem.steady", "tbem.unsteady"],

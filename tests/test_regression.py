@@ -14,6 +14,22 @@ import pytest
 from regression_cases import CASES, DATA, run
 
 RTOL = 1e-9
+#: Results that vanish by the mid-span symmetry: their pinned digits are round-off, so they are
+#: checked to be round-off (below 1e-10 of the force scale), not compared.
+ZERO_BY_SYMMETRY = ("side_force_mean", ("final_force", 2))
+
+
+def _split_symmetry_zeros(result: dict) -> tuple[dict, list[float]]:
+    out = json.loads(json.dumps(result))
+    zeros = []
+    for key in ZERO_BY_SYMMETRY:
+        if isinstance(key, tuple):
+            if key[0] in out:
+                zeros.append(out[key[0]][key[1]])
+                out[key[0]][key[1]] = 0.0
+        elif key in out:
+            zeros.append(out.pop(key))
+    return out, zeros
 
 
 def _compare(actual, pinned, path="") -> list[str]:
@@ -42,8 +58,12 @@ def _compare(actual, pinned, path="") -> list[str]:
 
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_pinned_results(name):
-    pinned = json.loads((DATA / f"{name}.json").read_text())
-    problems = _compare(run(name), pinned)
+    pinned, _ = _split_symmetry_zeros(json.loads((DATA / f"{name}.json").read_text()))
+    result = run(name)
+    actual, zeros = _split_symmetry_zeros(result)
+    scale = max(abs(x) for x in result.get("final_force", [1.0]))
+    assert all(abs(z) <= 1e-10 * scale for z in zeros), f"{name}: a result zero by symmetry is {zeros}"
+    problems = _compare(actual, pinned)
     assert not problems, f"{name} moved ({len(problems)} values); re-pin on purpose if intended:\n" + "\n".join(problems[:20])
 
 

@@ -266,3 +266,77 @@ def point_doublet_velocity(p: vec3, c: vec3, n: vec3, area: ti.f64) -> vec3:
     r2 = r.dot(r)
     inv3 = 1.0 / (r2 * ti.sqrt(r2))
     return (INV_4PI * area * inv3) * (n - (3.0 * n.dot(r) / r2) * r)
+
+
+# ---- multipole clusters (the treecode's far field, docs/method.md §5.7) ----------------------------
+# Expansions about a cluster centre C of its moments (tbem.kernels.tree), r = p - C. They are the
+# Taylor series of the point forms above to second order in the offsets of the panels from C,
+# with each panel's own second area moment included, so a single flat panel's expansion is
+# exact to second order too. D_n are the Cartesian derivatives of 1/r.
+
+
+@ti.func
+def dipole_cluster_potential(r: vec3, M: vec3, Q: ti.math.mat3, S0: ti.math.mat3, S1: ti.math.mat3,
+                             S2: ti.math.mat3, u: vec3, w: vec3) -> ti.f64:
+    """Potential of a dipole cluster: ``-(1/4 pi)[M_k D1_k - Q_kl D2_kl + S_klm D3_klm / 2]``. [m²/s]
+
+    ``S_k`` is the matrix S_klm for fixed k; ``u_m = S_kkm``, ``w_k = S_kll``.
+    """
+    ir2 = 1.0 / r.dot(r)
+    ir = ti.sqrt(ir2)
+    ir3 = ir * ir2
+    ir5 = ir3 * ir2
+    ir7 = ir5 * ir2
+    s = vec3(r.dot(S0 @ r), r.dot(S1 @ r), r.dot(S2 @ r))
+    trq = Q[0, 0] + Q[1, 1] + Q[2, 2]
+    d1 = -M.dot(r) * ir3
+    d2 = 3.0 * r.dot(Q @ r) * ir5 - trq * ir3
+    d3 = -15.0 * r.dot(s) * ir7 + 3.0 * (2.0 * u.dot(r) + w.dot(r)) * ir5
+    return -INV_4PI * (d1 - d2 + 0.5 * d3)
+
+
+@ti.func
+def dipole_cluster_velocity(r: vec3, M: vec3, Q: ti.math.mat3, S0: ti.math.mat3, S1: ti.math.mat3,
+                            S2: ti.math.mat3, u: vec3, w: vec3) -> vec3:
+    """Velocity of a dipole cluster: ``-(1/4 pi)[M_k D2_jk - Q_kl D3_jkl + S_klm D4_jklm / 2]``. [m/s]"""
+    ir2 = 1.0 / r.dot(r)
+    ir = ti.sqrt(ir2)
+    ir3 = ir * ir2
+    ir5 = ir3 * ir2
+    ir7 = ir5 * ir2
+    ir9 = ir7 * ir2
+    t0 = (3.0 * M.dot(r) * ir5) * r - ir3 * M
+    qr = Q @ r
+    qtr = Q.transpose() @ r
+    trq = Q[0, 0] + Q[1, 1] + Q[2, 2]
+    t1 = (-15.0 * r.dot(qr) * ir7 + 3.0 * trq * ir5) * r + (3.0 * ir5) * (qr + qtr)
+    s = vec3(r.dot(S0 @ r), r.dot(S1 @ r), r.dot(S2 @ r))
+    t2v = r[0] * (S0 @ r) + r[1] * (S1 @ r) + r[2] * (S2 @ r)  # S_kjm r_k r_m
+    t2 = ((105.0 * r.dot(s) * ir9 - 15.0 * (2.0 * u.dot(r) + w.dot(r)) * ir7) * r
+          - (15.0 * ir7) * (s + 2.0 * t2v) + (3.0 * ir5) * (w + 2.0 * u))
+    return -INV_4PI * (t0 - t1 + 0.5 * t2)
+
+
+@ti.func
+def charge_cluster_potential(r: vec3, q: ti.f64, P: vec3, W: ti.math.mat3, trw: ti.f64) -> ti.f64:
+    """Potential of a source cluster: ``-(1/4 pi)[q/r + P·r/r³ + (3 r·W·r/r⁵ - tr W/r³)/2]``. [m²/s]"""
+    ir2 = 1.0 / r.dot(r)
+    ir = ti.sqrt(ir2)
+    ir3 = ir * ir2
+    ir5 = ir3 * ir2
+    return -INV_4PI * (q * ir + P.dot(r) * ir3 + 0.5 * (3.0 * r.dot(W @ r) * ir5 - trw * ir3))
+
+
+@ti.func
+def charge_cluster_velocity(r: vec3, q: ti.f64, P: vec3, W: ti.math.mat3, trw: ti.f64) -> vec3:
+    """Velocity of a source cluster: ``-(1/4 pi)[q D1_j - P_l D2_jl + W_lm D3_jlm / 2]``. [m/s]"""
+    ir2 = 1.0 / r.dot(r)
+    ir = ti.sqrt(ir2)
+    ir3 = ir * ir2
+    ir5 = ir3 * ir2
+    ir7 = ir5 * ir2
+    wr = W @ r
+    t0 = -q * ir3 * r
+    t1 = (3.0 * P.dot(r) * ir5) * r - ir3 * P
+    t2 = (-15.0 * r.dot(wr) * ir7 + 3.0 * trw * ir5) * r + (6.0 * ir5) * wr
+    return -INV_4PI * (t0 - t1 + 0.5 * t2)

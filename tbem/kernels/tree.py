@@ -1,0 +1,265 @@
+"""A cluster tree over structured panel sheets, and the sheets' multipole moments (NumPy).
+
+docs/method.md §5.7. The fast far field of the wake evaluations is a Barnes-Hut treecode: a
+receiver takes a cluster of panels as one multipole expansion when the cluster's radius is below
+``theta`` times its distance, and otherwise opens it; a leaf that is still too near is summed
+panel by panel with the exact kernels (vortex rings with their core, exact solid angles and
+source quads).
+
+The sheets are structured grids (wake rows x strips, sub-rows x strips, the body's section x
+span), so the tree needs no geometric sort: each grid is bisected in index space, the longer
+index range first, down to leaves of at most ``leaf_size`` panels. Neighbouring indices are
+neighbouring panels, so the clusters are compact even on a rolled-up sheet; where roll-up brings
+far-apart indices together the tree is only slower, never wrong (the acceptance test uses each
+cluster's true radius). Nodes are stored in pre-order with a skip pointer to the next node
+outside their subtree, so a traversal needs no stack (the same loop runs on a GPU).
+
+Moments of a cluster about its centre C, with delta = y - C and every panel taken as the flat
+dipole (or source) layer it is, its own second area moment J included:
+
+* dipoles (doublet panels, m = mu a): M_k = sum m_k, Q_kl = sum m_k delta_l,
+  S_klm = sum mu n_k (A delta_l delta_m + J_lm);
+* charges (source panels, q = sigma A): q, P_l = sum q delta_l, W_lm = sum sigma (A delta_l delta_m + J_lm).
+
+The expansions (:mod:`tbem.kernels.elements`) are exact to second order in |delta| / r, so the
+truncation error of a cluster falls like theta³.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tbem.kernels.panels import PanelSet
+
+#: Most panels in a leaf of the tree.
+LEAF_SIZE = 8
+
+# Rows of the node tables (structure of arrays, one column per node).
+NODE_START, NODE_END, NODE_SKIP, NODE_LEAF = 0, 1, 2, 3  # int table
+NODE_CENTRE, NODE_RADIUS2 = 0, 3  # geometry table: centre (3 rows), squared radius
+DIPOLE_M, DIPOLE_Q, DIPOLE_S, DIPOLE_U, DIPOLE_W, DIPOLE_ROWS = 0, 3, 12, 39, 42, 45
+CHARGE_Q, CHARGE_P, CHARGE_W, CHARGE_TRACE, CHARGE_ROWS = 0, 1, 4, 13, 14
+
+
+def _grid_tree(rows: int, cols: int, leaf_size: int):
+    """Pre-order nodes of one (rows x cols) grid, bisected in index space.
+
+    Returns (r0, r1, c0, c1, depth, parent) arrays in pre-order (parent -1 for the root).
+    """
+    lv = [dict(r0=np.array([0]), r1=np.array([rows]), c0=np.array([0]), c1=np.array([cols]),
+               code=np.array([0], dtype=np.int64), parent=np.array([-1]))]
+    while True:
+        cur = lv[-1]
+        count = (cur["r1"] - cur["r0"]) * (cur["c1"] - cur["c0"])
+        idx = np.nonzero(count > leaf_size)[0]
+        if idx.size == 0:
+            break
+        r0, r1, c0, c1 = (cur[k][idx] for k in ("r0", "r1", "c0", "c1"))
+        by_rows = (r1 - r0) >= (c1 - c0)
+        mr, mc = (r0 + r1) // 2, (c0 + c1) // 2
+        child = dict(
+            r0=np.stack([r0, np.where(by_rows, mr, r0)], 1).ravel(),
+            r1=np.stack([np.where(by_rows, mr, r1), r1], 1).ravel(),
+            c0=np.stack([c0, np.where(by_rows, c0, mc)], 1).ravel(),
+            c1=np.stack([np.where(by_rows, c1, mc), c1], 1).ravel(),
+            code=np.stack([2 * cur["code"][idx], 2 * cur["code"][idx] + 1], 1).ravel(),
+            parent=np.repeat(idx, 2),
+        )
+        lv.append(child)
+    deepest = len(lv) - 1
+    keys = np.concatenate([level["code"] << (deepest - d) for d, level in enumerate(lv)])
+    depth = np.concatenate([np.full(level["code"].size, d) for d, level in enumerate(lv)])
+    order = np.lexsort((depth, keys))  # pre-order: by left-aligned path code, a parent before its children
+    pre = np.empty(order.size, dtype=np.int64)
+    pre[order] = np.arange(order.size)
+    offsets = np.cumsum([0] + [level["code"].size for level in lv])
+    parent_flat = np.concatenate([level["parent"] + (offsets[d - 1] if d else 0) for d, level in enumerate(lv)])
+    parent = np.where(parent_flat < 0, -1, pre[np.maximum(parent_flat, 0)])
+    cat = {k: np.concatenate([level[k] for level in lv]) for k in ("r0", "r1", "c0", "c1")}
+    return (cat["r0"][order], cat["r1"][order], cat["c0"][order], cat["c1"][order], depth[order], parent[order])
+
+
+def _second_area_moments(panels: PanelSet) -> np.ndarray:
+    """Central second area moment J of each flat (projected) panel about its area centroid, (N, 3, 3). [m⁴]
+
+    Two triangles (q1, q2, q3) and (q1, q3, q4): a triangle of area A and centroid g has
+    ``int (y - g)(y - g)^T dA = (A / 12) sum_i (v_i - g)(v_i - g)^T``; the parallel-axis theorem
+    moves each to the panel's area centroid.
+    """
+    q = panels.projected
+    c = panels.area_centroid
+    out = np.zeros((panels.num_panels, 3, 3))
+    for a, b, d in ((0, 1, 2), (0, 2, 3)):
+        v = q[:, [a, b, d]]
+        g = v.mean(axis=1)
+        area = 0.5 * np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
+        dv = v - g[:, None]
+        out += (area / 12.0)[:, None, None] * np.einsum("nvi,nvj->nij", dv, dv)
+        t = g - c
+        out += area[:, None, None] * t[:, :, None] * t[:, None, :]
+    return out
+
+
+@dataclass(frozen=True)
+class PanelTree:
+    """A forest of cluster trees over a panel set made of structured grids.
+
+    Attributes
+    ----------
+    panels : PanelSet
+        The panels, in the caller's order.
+    perm : ndarray of shape (N,)
+        Panel indices in tree order: every node covers ``perm[start:end]``.
+    nodes : ndarray of shape (4, n_nodes), int64
+        Rows start, end, skip (the next node outside the subtree), leaf flag; pre-order.
+    geometry : ndarray of shape (4, n_nodes)
+        Rows centre (3) and squared radius: every point of the node's panels lies within the
+        radius of the centre. [m], [m²]
+    depth, parent : ndarray of shape (n_nodes,)
+        Depth in its tree and the parent's node index (-1 for a root).
+    """
+
+    panels: PanelSet
+    perm: np.ndarray
+    nodes: np.ndarray
+    geometry: np.ndarray
+    depth: np.ndarray
+    parent: np.ndarray
+    _delta: np.ndarray  # (N, 3) panel area centroid - its leaf's centre, tree order
+    _leaf_of: np.ndarray  # (N,) leaf node of each panel, tree order
+    _J: np.ndarray  # (N, 3, 3) second area moments, tree order
+
+    @property
+    def num_nodes(self) -> int:
+        """Nodes of the forest."""
+        return self.nodes.shape[1]
+
+    @classmethod
+    def build(cls, panels: PanelSet, grids=None, leaf_size: int = LEAF_SIZE) -> "PanelTree":
+        """Build the forest of ``panels``, consecutive structured grids of (rows, cols) panels.
+
+        Parameters
+        ----------
+        panels : PanelSet
+            N panels, grid after grid, each grid row-major.
+        grids : sequence of (int, int) or None
+            The grids' shapes, summing to N; None takes the panels as one (N x 1) grid.
+        leaf_size : int
+            Most panels per leaf.
+        """
+        n = panels.num_panels
+        grids = [(n, 1)] if grids is None else [(int(r), int(c)) for r, c in grids if r * c > 0]
+        if sum(r * c for r, c in grids) != n:
+            raise ValueError(f"grids {grids} hold {sum(r * c for r, c in grids)} panels, the panel set {n}")
+        parts, perms, base, node_base = [], [], 0, 0
+        for rows, cols in grids:
+            r0, r1, c0, c1, depth, parent = _grid_tree(rows, cols, leaf_size)
+            count = (r1 - r0) * (c1 - c0)
+            leaf = count <= leaf_size
+            size = np.ones(r0.size, dtype=np.int64)
+            for d in range(int(depth.max()), 0, -1):
+                at = np.nonzero(depth == d)[0]
+                np.add.at(size, parent[at], size[at])
+            skip = np.arange(r0.size) + size
+            leaf_counts = np.where(leaf, count, 0)
+            start = np.concatenate([[0], np.cumsum(leaf_counts)[:-1]])
+            # Panels of each leaf, block row-major.
+            lf = np.nonzero(leaf)[0]
+            reps = np.repeat(lf, count[lf])
+            local = np.arange(reps.size) - np.repeat(start[lf], count[lf])
+            width = (c1 - c0)[reps]
+            perms.append(base + (r0[reps] + local // width) * cols + c0[reps] + local % width)
+            parts.append((start + base, start + count + base, skip + node_base, leaf, depth,
+                          np.where(parent < 0, -1, parent + node_base)))
+            base += rows * cols
+            node_base += r0.size
+        start, end, skip, leaf, depth, parent = (np.concatenate([p[k] for p in parts]) for k in range(6))
+        perm = np.ascontiguousarray(np.concatenate(perms).astype(np.int32))
+        nodes = np.ascontiguousarray(np.stack([start, end, skip, leaf.astype(np.int64)]).astype(np.int32))
+
+        # Centres: area-weighted means of the panel area centroids; radii from the panel corners.
+        area = panels.area[perm]
+        cen = panels.area_centroid[perm]
+        cs_a = np.concatenate([[0.0], np.cumsum(area)])
+        cs_ac = np.concatenate([np.zeros((1, 3)), np.cumsum(area[:, None] * cen, axis=0)])
+        centre = (cs_ac[end] - cs_ac[start]) / (cs_a[end] - cs_a[start])[:, None]
+        leaves = np.nonzero(leaf)[0]
+        leaf_of = np.repeat(leaves, end[leaves] - start[leaves])
+        corners = panels.corners[perm]
+        reach = np.max(np.linalg.norm(corners - centre[leaf_of][:, None, :], axis=2), axis=1)
+        radius = np.zeros(start.size)
+        radius[leaves] = np.maximum.reduceat(reach, start[leaves])
+        for d in range(int(depth.max()), 0, -1):
+            at = np.nonzero(depth == d)[0]
+            bound = np.linalg.norm(centre[at] - centre[parent[at]], axis=1) + radius[at]
+            np.maximum.at(radius, parent[at], bound)
+        geometry = np.ascontiguousarray(np.concatenate([centre.T, (radius ** 2)[None]]))
+        delta = cen - centre[leaf_of]
+        J = _second_area_moments(panels)[perm]
+        return cls(panels, perm, nodes, geometry, depth, parent, delta, leaf_of, J)
+
+    # ---- moments ---------------------------------------------------------------------------------
+    def _upward(self, leaf_moments, translate):
+        """Node moments from the leaves' by the translation theorem, deepest level first."""
+        n_nodes = self.num_nodes
+        out = np.zeros((n_nodes,) + leaf_moments.shape[1:])
+        leaves = np.nonzero(self.nodes[NODE_LEAF])[0]
+        out[leaves] = leaf_moments
+        centre = self.geometry[NODE_CENTRE:NODE_CENTRE + 3].T
+        for d in range(int(self.depth.max()), 0, -1):
+            at = np.nonzero(self.depth == d)[0]
+            np.add.at(out, self.parent[at], translate(out[at], centre[at] - centre[self.parent[at]]))
+        return out
+
+    def dipole_moments(self, mu: np.ndarray) -> np.ndarray:
+        """Dipole moments of every node for doublet strengths ``mu`` (N,) [m²/s]: (45, n_nodes).
+
+        Rows: M (3), Q (9, k l), S (27, k l m), u_m = S_kkm (3), w_k = S_kll (3).
+        """
+        mu = np.asarray(mu, dtype=float)[self.perm]
+        a = self.panels.vector_area[self.perm]
+        m = mu[:, None] * a
+        d = self._delta
+        q = m[:, :, None] * d[:, None, :]
+        s = m[:, :, None, None] * d[:, None, :, None] * d[:, None, None, :] \
+            + (mu[:, None] * self.panels.normal[self.perm])[:, :, None, None] * self._J[:, None, :, :]
+        start = self.nodes[NODE_START][np.nonzero(self.nodes[NODE_LEAF])[0]]
+        leaf = np.concatenate([np.add.reduceat(x.reshape(len(mu), -1), start, axis=0) for x in (m, q, s)], axis=1)
+
+        def translate(mom, t):
+            M, Q, S = mom[:, 0:3], mom[:, 3:12].reshape(-1, 3, 3), mom[:, 12:39].reshape(-1, 3, 3, 3)
+            Q2 = Q + M[:, :, None] * t[:, None, :]
+            S2 = (S + Q[:, :, :, None] * t[:, None, None, :] + Q[:, :, None, :] * t[:, None, :, None]
+                  + M[:, :, None, None] * t[:, None, :, None] * t[:, None, None, :])
+            return np.concatenate([M, Q2.reshape(-1, 9), S2.reshape(-1, 27)], axis=1)
+
+        mom = self._upward(leaf, translate)
+        S = mom[:, 12:39].reshape(-1, 3, 3, 3)
+        u = np.einsum("nkkm->nm", S)
+        w = np.einsum("nkll->nk", S)
+        return np.ascontiguousarray(np.concatenate([mom, u, w], axis=1).T)
+
+    def charge_moments(self, sigma: np.ndarray) -> np.ndarray:
+        """Charge moments of every node for source strengths ``sigma`` (N,) [m/s]: (14, n_nodes).
+
+        Rows: q (1), P (3), W (9, l m), trace W (1).
+        """
+        sigma = np.asarray(sigma, dtype=float)[self.perm]
+        q = sigma * self.panels.area[self.perm]
+        d = self._delta
+        p = q[:, None] * d
+        w = q[:, None, None] * d[:, :, None] * d[:, None, :] + sigma[:, None, None] * self._J
+        start = self.nodes[NODE_START][np.nonzero(self.nodes[NODE_LEAF])[0]]
+        leaf = np.concatenate([np.add.reduceat(x.reshape(len(q), -1), start, axis=0) for x in (q[:, None], p, w)],
+                              axis=1)
+
+        def translate(mom, t):
+            qq, P, W = mom[:, 0:1], mom[:, 1:4], mom[:, 4:13].reshape(-1, 3, 3)
+            W2 = W + P[:, :, None] * t[:, None, :] + t[:, :, None] * P[:, None, :] + qq[:, :, None] * t[:, :, None] * t[:, None, :]
+            return np.concatenate([qq, P + qq * t, W2.reshape(-1, 9)], axis=1)
+
+        mom = self._upward(leaf, translate)
+        trace = mom[:, 4] + mom[:, 8] + mom[:, 12]
+        return np.ascontiguousarray(np.concatenate([mom, trace[:, None]], axis=1).T)

@@ -1,0 +1,161 @@
+"""Treecode (Barnes-Hut) evaluations of panel sheets on Taichi (docs/method.md §5.7).
+
+Every receiver walks the pre-order node list of a :class:`tbem.kernels.tree.PanelTree` without a
+stack: a node whose radius is below ``theta`` times its distance is taken as its multipole
+expansion (:mod:`tbem.kernels.elements`) and skipped over; a leaf that is too near is summed
+with the exact panel kernels; any other node is opened (the next node is its first child).
+
+One loop per receiver, each output written by one iteration: the results are bitwise
+reproducible across runs and thread counts, as the direct kernels are. The NumPy twins are in
+:mod:`tbem.kernels.treecode_reference`.
+"""
+
+import numpy as np
+import taichi as ti
+
+from tbem.kernels import backend
+from tbem.kernels.core import NO_CORE, VortexCore
+from tbem.kernels.elements import (
+    charge_cluster_potential,
+    charge_cluster_velocity,
+    dipole_cluster_potential,
+    dipole_cluster_velocity,
+    doublet_quad_potential,
+    doublet_quad_velocity,
+    source_quad_velocity,
+    vec3,
+)
+from tbem.kernels.influence import _col, _v, nd1, nd2
+from tbem.kernels.panels import ROW_CORNERS, ROW_NORMAL, ROW_PROJECTED, as_points, as_strengths
+from tbem.kernels.tree import PanelTree
+
+ni1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
+ni2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
+
+_C1, _C2, _C3, _C4 = (ROW_CORNERS + 3 * k for k in range(4))
+_Q1, _Q2, _Q3, _Q4 = (ROW_PROJECTED + 3 * k for k in range(4))
+
+
+@ti.func
+def _mat(t: ti.template(), row: ti.template(), j) -> ti.math.mat3:
+    """Rows row..row+8 of column j as the 3 x 3 matrix A[a, b] = t[row + 3 a + b, j]."""
+    return ti.math.mat3([[t[row, j], t[row + 1, j], t[row + 2, j]],
+                         [t[row + 3, j], t[row + 4, j], t[row + 5, j]],
+                         [t[row + 6, j], t[row + 7, j], t[row + 8, j]]])
+
+
+# What a traversal sums (compile-time): the element near, the cluster expansion far. The potential
+# is accumulated in the first component of the vector.
+DOUBLET_VELOCITY, DOUBLET_POTENTIAL, SOURCE_VELOCITY = 0, 1, 2
+
+
+@ti.func
+def _cluster(r, mom: ti.template(), k, kind: ti.template()) -> vec3:
+    out = vec3(0.0, 0.0, 0.0)
+    if ti.static(kind == SOURCE_VELOCITY):
+        out = charge_cluster_velocity(r, mom[0, k], _col(mom, 1, k), _mat(mom, 4, k), mom[13, k])
+    else:
+        M, Q, u, w = _col(mom, 0, k), _mat(mom, 3, k), _col(mom, 39, k), _col(mom, 42, k)
+        S0, S1, S2 = _mat(mom, 12, k), _mat(mom, 21, k), _mat(mom, 30, k)
+        if ti.static(kind == DOUBLET_VELOCITY):
+            out = dipole_cluster_velocity(r, M, Q, S0, S1, S2, u, w)
+        else:
+            out[0] = dipole_cluster_potential(r, M, Q, S0, S1, S2, u, w)
+    return out
+
+
+@ti.func
+def _panel(p, t: ti.template(), j, kind: ti.template(), rc: ti.f64, model: ti.template(), expo: ti.f64) -> vec3:
+    out = vec3(0.0, 0.0, 0.0)
+    if ti.static(kind == DOUBLET_VELOCITY):
+        out = doublet_quad_velocity(p, _col(t, _C1, j), _col(t, _C2, j), _col(t, _C3, j), _col(t, _C4, j),
+                                    rc, model, expo)
+    elif ti.static(kind == DOUBLET_POTENTIAL):
+        out[0] = doublet_quad_potential(p, _col(t, _C1, j), _col(t, _C2, j), _col(t, _C3, j), _col(t, _C4, j))
+    else:
+        out = source_quad_velocity(p, _col(t, _Q1, j), _col(t, _Q2, j), _col(t, _Q3, j), _col(t, _Q4, j),
+                                   _col(t, ROW_NORMAL, j))
+    return out
+
+
+@ti.kernel
+def _k_tree(pts: nd2, t: nd2, strength: nd1, perm: ni1, nodes: ni2, geo: nd2, mom: nd2, theta2: ti.f64,
+            kind: ti.template(), rc: ti.f64, model: ti.template(), expo: ti.f64, out: nd2):
+    """The stackless walk: expand a node with rho < theta r and skip its subtree, sum a near leaf
+    exactly, open any other node (its first child is the next node)."""
+    n_nodes = nodes.shape[1]
+    for i in range(pts.shape[0]):
+        p = _v(pts, i)
+        acc = vec3(0.0, 0.0, 0.0)
+        k = 0
+        while k < n_nodes:
+            r = p - _col(geo, 0, k)
+            if geo[3, k] < theta2 * r.dot(r):
+                acc += _cluster(r, mom, k, kind)
+                k = nodes[2, k]
+            elif nodes[3, k] == 1:
+                for q in range(nodes[0, k], nodes[1, k]):
+                    j = perm[q]
+                    acc += strength[j] * _panel(p, t, j, kind, rc, model, expo)
+                k = nodes[2, k]
+            else:
+                k += 1
+        for c in ti.static(range(3)):
+            out[i, c] = acc[c]
+
+
+def _check_theta(theta: float) -> float:
+    if not (np.isfinite(theta) and 0.0 < theta < 1.0):
+        raise ValueError(f"theta = {theta!r} is invalid: the opening ratio must lie in (0, 1)")
+    return float(theta) ** 2
+
+
+def _walk(kind, points, tree: PanelTree, strengths, name, theta, core, moments):
+    backend.require_initialized()
+    pts = as_points(points)
+    weights = as_strengths(strengths, tree.panels.num_panels, name)
+    theta2 = _check_theta(theta)
+    out = np.zeros((pts.shape[0], 3))
+    if out.size and weights.size:
+        if moments is None:
+            moments = tree.charge_moments(weights) if kind == SOURCE_VELOCITY else tree.dipole_moments(weights)
+        _k_tree(pts, tree.panels.table, weights, tree.perm, tree.nodes, tree.geometry, moments, theta2, kind,
+                float(core.radius), core.code, float(core.exponent), out)
+    return out
+
+
+def tree_doublet_velocity(points, tree: PanelTree, mu, *, theta: float, core: VortexCore = NO_CORE,
+                          moments=None) -> np.ndarray:
+    """Velocity at each receiver of the doublet panels of ``tree`` (vortex rings near, clusters far).
+
+    Parameters
+    ----------
+    points : array_like of shape (M, 3)
+        Receivers. [m]
+    tree : PanelTree
+        The panels and their cluster tree.
+    mu : array_like of shape (N,)
+        Doublet strengths, in the panel set's order. [m²/s]
+    theta : float
+        Opening ratio: a cluster of radius rho is expanded where rho < theta r.
+    core : VortexCore
+        Regularisation of the rings summed exactly.
+    moments : ndarray or None
+        ``tree.dipole_moments(mu)``, if already computed.
+
+    Returns
+    -------
+    ndarray of shape (M, 3)
+        Induced velocity. [m/s]
+    """
+    return _walk(DOUBLET_VELOCITY, points, tree, mu, "mu", theta, core, moments)
+
+
+def tree_doublet_potential(points, tree: PanelTree, mu, *, theta: float, moments=None) -> np.ndarray:
+    """Potential at each receiver of the doublet panels of ``tree``; shape (M,). [m²/s]"""
+    return _walk(DOUBLET_POTENTIAL, points, tree, mu, "mu", theta, NO_CORE, moments)[:, 0].copy()
+
+
+def tree_source_velocity(points, tree: PanelTree, sigma, *, theta: float, moments=None) -> np.ndarray:
+    """Velocity at each receiver of the source panels of ``tree``; shape (M, 3). [m/s]"""
+    return _walk(SOURCE_VELOCITY, points, tree, sigma, "sigma", theta, NO_CORE, moments)

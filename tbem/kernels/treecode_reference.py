@@ -1,0 +1,150 @@
+"""Pure-NumPy twin of :mod:`tbem.kernels.treecode`: same names, same signatures, same traversal.
+
+Each receiver walks the pre-order node list in Python; the accepted clusters' expansions and the
+near leaves' exact panels are then evaluated vectorised (the panel elements of
+:mod:`tbem.kernels.reference`). Slow, and meant to be: it is the parity reference of the Taichi
+treecode, written from the formulas of docs/method.md §5.7 without sharing code with it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tbem.kernels import reference as ref
+from tbem.kernels.core import NO_CORE, VortexCore
+from tbem.kernels.panels import as_points, as_strengths
+from tbem.kernels.tree import NODE_END, NODE_LEAF, NODE_RADIUS2, NODE_SKIP, NODE_START, PanelTree
+
+INV_4PI = 1.0 / (4.0 * np.pi)
+
+
+def _walk(p, tree: PanelTree, theta2: float):
+    """(accepted node indices, near panel indices) for receiver p."""
+    nodes, geo = tree.nodes, tree.geometry
+    accepted, near = [], []
+    k, n = 0, tree.num_nodes
+    while k < n:
+        r = p - geo[0:3, k]
+        if geo[NODE_RADIUS2, k] < theta2 * float(r @ r):
+            accepted.append(k)
+            k = nodes[NODE_SKIP, k]
+        elif nodes[NODE_LEAF, k]:
+            near.extend(tree.perm[nodes[NODE_START, k]:nodes[NODE_END, k]].tolist())
+            k = nodes[NODE_SKIP, k]
+        else:
+            k += 1
+    return np.array(accepted, dtype=int), np.array(near, dtype=int)
+
+
+def _radial(r):
+    r2 = np.einsum("ni,ni->n", r, r)
+    ir = 1.0 / np.sqrt(r2)
+    return ir, ir**3, ir**5, ir**7, ir**9
+
+
+def _dipole_terms(r, mom):
+    """Potential (n,) and velocity (n, 3) of dipole clusters at offsets r (n, 3); mom (45, n)."""
+    M = mom[0:3].T
+    Q = mom[3:12].T.reshape(-1, 3, 3)
+    S = mom[12:39].T.reshape(-1, 3, 3, 3)
+    u, w = mom[39:42].T, mom[42:45].T
+    ir, ir3, ir5, ir7, ir9 = _radial(r)
+    rQr = np.einsum("ni,nij,nj->n", r, Q, r)
+    trq = np.einsum("nii->n", Q)
+    s = np.einsum("nklm,nl,nm->nk", S, r, r)  # S_klm r_l r_m
+    srrr = np.einsum("nk,nk->n", s, r)
+    ur, wr = np.einsum("ni,ni->n", u, r), np.einsum("ni,ni->n", w, r)
+    phi = -INV_4PI * (-np.einsum("ni,ni->n", M, r) * ir3 - (3 * rQr * ir5 - trq * ir3)
+                      + 0.5 * (-15 * srrr * ir7 + 3 * (2 * ur + wr) * ir5))
+    t0 = (3 * np.einsum("ni,ni->n", M, r) * ir5)[:, None] * r - ir3[:, None] * M
+    qr = np.einsum("njl,nl->nj", Q, r)
+    qtr = np.einsum("nkj,nk->nj", Q, r)
+    t1 = (-15 * rQr * ir7 + 3 * trq * ir5)[:, None] * r + (3 * ir5)[:, None] * (qr + qtr)
+    t2v = np.einsum("nkjm,nk,nm->nj", S, r, r)
+    t2 = ((105 * srrr * ir9 - 15 * (2 * ur + wr) * ir7)[:, None] * r
+          - (15 * ir7)[:, None] * (s + 2 * t2v) + (3 * ir5)[:, None] * (w + 2 * u))
+    return phi, -INV_4PI * (t0 - t1 + 0.5 * t2)
+
+
+def _charge_velocity(r, mom):
+    q, P, W, trw = mom[0], mom[1:4].T, mom[4:13].T.reshape(-1, 3, 3), mom[13]
+    ir, ir3, ir5, ir7, _ = _radial(r)
+    wr = np.einsum("nlm,nm->nl", W, r)
+    rwr = np.einsum("nl,nl->n", r, wr)
+    t0 = (-q * ir3)[:, None] * r
+    t1 = (3 * np.einsum("ni,ni->n", P, r) * ir5)[:, None] * r - ir3[:, None] * P
+    t2 = (-15 * rwr * ir7 + 3 * trw * ir5)[:, None] * r + (6 * ir5)[:, None] * wr
+    return -INV_4PI * (t0 - t1 + 0.5 * t2)
+
+
+def _subset(panels, idx):
+    """The panel table restricted to idx (columns), as the reference elements take it."""
+    return panels.table[:, idx]
+
+
+def _each(points, tree, theta, evaluate, vector):
+    theta2 = float(theta) ** 2
+    pts = as_points(points)
+    out = np.zeros((pts.shape[0], 3) if vector else pts.shape[0])
+    for i, p in enumerate(pts):
+        accepted, near = _walk(p, tree, theta2)
+        out[i] = evaluate(p, accepted, near)
+    return out
+
+
+def _near(element, p, tree, near, weights):
+    """Exact sum of the near panels with a reference element: scalar or (3,)."""
+    col = tuple(np.array([[c]]) for c in p)
+    v = element(col, _subset(tree.panels, near))
+    if isinstance(v, tuple):
+        return np.array([(v[k] @ weights[near])[0] for k in range(3)])
+    return float((v @ weights[near])[0])
+
+
+def tree_doublet_velocity(points, tree: PanelTree, mu, *, theta: float, core: VortexCore = NO_CORE,
+                          moments=None) -> np.ndarray:
+    """NumPy twin of :func:`tbem.kernels.treecode.tree_doublet_velocity`."""
+    mu = as_strengths(mu, tree.panels.num_panels, "mu")
+    mom = tree.dipole_moments(mu) if moments is None else moments
+
+    def evaluate(p, accepted, near):
+        u = np.zeros(3)
+        if accepted.size:
+            u += _dipole_terms(p - tree.geometry[0:3, accepted].T, mom[:, accepted])[1].sum(axis=0)
+        if near.size:
+            u += _near(lambda q, t: ref._doublet_u(q, t, core), p, tree, near, mu)
+        return u
+
+    return _each(points, tree, theta, evaluate, True)
+
+
+def tree_doublet_potential(points, tree: PanelTree, mu, *, theta: float, moments=None) -> np.ndarray:
+    """NumPy twin of :func:`tbem.kernels.treecode.tree_doublet_potential`."""
+    mu = as_strengths(mu, tree.panels.num_panels, "mu")
+    mom = tree.dipole_moments(mu) if moments is None else moments
+
+    def evaluate(p, accepted, near):
+        phi = 0.0
+        if accepted.size:
+            phi += _dipole_terms(p - tree.geometry[0:3, accepted].T, mom[:, accepted])[0].sum()
+        if near.size:
+            phi += _near(ref._doublet_phi, p, tree, near, mu)
+        return phi
+
+    return _each(points, tree, theta, evaluate, False)
+
+
+def tree_source_velocity(points, tree: PanelTree, sigma, *, theta: float, moments=None) -> np.ndarray:
+    """NumPy twin of :func:`tbem.kernels.treecode.tree_source_velocity`."""
+    sigma = as_strengths(sigma, tree.panels.num_panels, "sigma")
+    mom = tree.charge_moments(sigma) if moments is None else moments
+
+    def evaluate(p, accepted, near):
+        u = np.zeros(3)
+        if accepted.size:
+            u += _charge_velocity(p - tree.geometry[0:3, accepted].T, mom[:, accepted]).sum(axis=0)
+        if near.size:
+            u += _near(ref._source_u, p, tree, near, sigma)
+        return u
+
+    return _each(points, tree, theta, evaluate, True)

@@ -1,0 +1,168 @@
+"""The treecode: its tree, its moments, the order of its expansions, Taichi-NumPy parity, and its
+error against the exact sums on a rolled-up sheet of more than 10⁴ panels (docs/method.md §5.7)."""
+
+import numpy as np
+import pytest
+
+from tbem.kernels import PanelSet, VortexCore
+from tbem.kernels import treecode_reference as tref
+from tbem.kernels.tree import NODE_END, NODE_LEAF, NODE_SKIP, NODE_START, PanelTree, _second_area_moments
+from tbem.wake import sheet_corners
+from tbem.wake_evaluation import DirectEvaluator, Sheet, TreeEvaluator
+
+CORE = VortexCore(0.05, "vatistas", 2.0)
+
+
+def rolled_sheet(rows, cols, length=30.0, seed=0):
+    """A wake-like sheet: a heaving wave of wavelength 6.7, cosine-spaced strips, curled tips and
+    a doublet strength with the square-root fall-off of a lifting line at the tips."""
+    x = np.linspace(0.0, length, rows + 1)
+    z = -2.0 * np.cos(np.pi * np.arange(cols + 1) / cols)
+    X, Z = np.meshgrid(x, z, indexing="ij")
+    Y = np.sin(2 * np.pi * X / 6.7) + 0.3 * np.sin(X) * Z**2 / 4
+    Y += np.where(np.abs(Z) > 1.6, 0.2 * np.sin(5 * Z) * np.minimum(X, 3) / 3, 0.0)
+    nodes = np.stack([X, Y, Z], -1)
+    panels = PanelSet.from_corners(sheet_corners(nodes))
+    xc, zc = X[:-1, :-1] + 0.5 * np.diff(x)[:, None], 0.5 * (Z[:-1, :-1] + Z[:-1, 1:])
+    mu = (np.sin(2 * np.pi * xc / 6.7) * np.sqrt(np.maximum(0.0, 1.0 - (zc / 2.0) ** 2) + 0.01)).ravel()
+    return nodes, panels, mu
+
+
+def test_tree_is_a_partition_with_bounding_radii():
+    _, panels, _ = rolled_sheet(13, 7)
+    grids = [(7, 7), (6, 7)]  # the 91 panels read as two grids: a forest of two trees
+    tree = PanelTree.build(panels, grids, leaf_size=4)
+    assert np.array_equal(np.sort(tree.perm), np.arange(panels.num_panels))
+    nodes = tree.nodes
+    for k in range(tree.num_nodes):
+        start, end, skip = nodes[NODE_START, k], nodes[NODE_END, k], nodes[NODE_SKIP, k]
+        assert 0 <= start < end <= panels.num_panels
+        if nodes[NODE_LEAF, k]:
+            assert end - start <= 4 and skip == k + 1
+        else:  # children tile the parent's range, in order
+            left, right = k + 1, nodes[NODE_SKIP, k + 1]
+            assert nodes[NODE_START, left] == start and nodes[NODE_END, left] == nodes[NODE_START, right]
+            assert nodes[NODE_END, right] == end and nodes[NODE_SKIP, right] == skip
+        corners = panels.corners[tree.perm[start:end]].reshape(-1, 3)
+        reach = np.linalg.norm(corners - tree.geometry[0:3, k], axis=1).max()
+        assert reach <= np.sqrt(tree.geometry[3, k]) * (1 + 1e-12)
+    roots = np.nonzero(tree.parent < 0)[0]
+    assert roots.tolist() == [0, nodes[NODE_SKIP, 0]] and nodes[NODE_SKIP, roots[-1]] == tree.num_nodes
+
+
+def test_moments_equal_their_definitions():
+    _, panels, mu = rolled_sheet(20, 6)
+    tree = PanelTree.build(panels, [(20, 6)])
+    dip, ch = tree.dipole_moments(mu), tree.charge_moments(mu)
+    J = _second_area_moments(panels)
+    for k in (0, 5, tree.num_nodes - 1):
+        idx = tree.perm[tree.nodes[NODE_START, k]:tree.nodes[NODE_END, k]]
+        d = panels.area_centroid[idx] - tree.geometry[0:3, k]
+        m = mu[idx, None] * panels.vector_area[idx]
+        S = np.einsum("nk,nl,nm->klm", m, d, d) + np.einsum("n,nk,nlm->klm", mu[idx], panels.normal[idx], J[idx])
+        np.testing.assert_allclose(dip[0:3, k], m.sum(0), rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(dip[3:12, k], np.einsum("nk,nl->kl", m, d).ravel(), rtol=1e-10, atol=1e-13)
+        np.testing.assert_allclose(dip[12:39, k], S.ravel(), rtol=1e-10, atol=1e-13)
+        q = mu[idx] * panels.area[idx]
+        W = np.einsum("n,nl,nm->lm", q, d, d) + np.einsum("n,nlm->lm", mu[idx], J[idx])
+        np.testing.assert_allclose(ch[0, k], q.sum(), rtol=1e-12)
+        np.testing.assert_allclose(ch[4:13, k], W.ravel(), rtol=1e-10, atol=1e-13)
+
+
+def test_second_area_moment_of_a_square():
+    s = 0.7
+    corners = np.array([[[0, 0, 0], [s, 0, 0], [s, s, 0], [0, s, 0]]], dtype=float)
+    J = _second_area_moments(PanelSet.from_corners(corners))[0]
+    np.testing.assert_allclose(J, np.diag([s**4 / 12, s**4 / 12, 0.0]), atol=1e-15)
+
+
+@pytest.mark.parametrize("what", ["doublet_velocity", "doublet_potential", "source_velocity"])
+def test_cluster_expansion_error_falls_like_distance_cubed(kernels, what):
+    """One cluster of 8 warped panels seen from 3-48 radii: second-order expansions, so each
+    doubling of the distance divides the error by 8 (measured 7.6-8.4)."""
+    from tbem.kernels import treecode
+
+    x, z = np.linspace(0, 1, 5), np.linspace(0, 0.6, 3)
+    X, Z = np.meshgrid(x, z, indexing="ij")
+    panels = PanelSet.from_corners(sheet_corners(np.stack([X, 0.1 * np.sin(3 * X) + 0.05 * Z, Z], -1)))
+    strength = np.arange(1.0, 9.0)
+    tree = PanelTree.build(panels, [(4, 2)], leaf_size=8)
+    centre, radius = tree.geometry[0:3, 0], np.sqrt(tree.geometry[3, 0])
+    direction = np.array([0.3, 0.8, 0.5]) / np.linalg.norm([0.3, 0.8, 0.5])
+    direct = {"doublet_velocity": kernels["taichi"].doublet_velocity, "doublet_potential":
+              kernels["taichi"].doublet_potential, "source_velocity": kernels["taichi"].source_velocity}[what]
+    fast = getattr(treecode, "tree_" + what)
+    errors = []
+    for f in (3, 6, 12, 24, 48):
+        p = (centre + f * radius * direction)[None]
+        exact, approx = direct(p, panels, strength), fast(p, tree, strength, theta=0.99)
+        errors.append(np.linalg.norm(approx - exact) / np.linalg.norm(exact))
+    ratios = np.array(errors[:-1]) / np.array(errors[1:])
+    assert np.all((ratios > 7.0) & (ratios < 9.0)), ratios
+
+
+@pytest.mark.parametrize("what", ["doublet_velocity", "doublet_potential", "source_velocity"])
+def test_taichi_treecode_matches_numpy_twin(kernels, what):
+    from tbem.kernels import treecode
+
+    nodes, panels, mu = rolled_sheet(24, 8, length=6.0)
+    tree = PanelTree.build(panels, [(24, 8)], leaf_size=4)
+    rng = np.random.default_rng(3)
+    points = nodes.reshape(-1, 3)[rng.choice(25 * 9, 40, replace=False)] + 0.01 * rng.standard_normal((40, 3))
+    extra = {"core": CORE} if what == "doublet_velocity" else {}
+    a = getattr(treecode, "tree_" + what)(points, tree, mu, theta=0.5, **extra)
+    b = getattr(tref, "tree_" + what)(points, tree, mu, theta=0.5, **extra)
+    np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-13 * np.max(np.abs(b)))
+
+
+def test_small_theta_is_the_exact_sum(kernels):
+    nodes, panels, mu = rolled_sheet(30, 8, length=6.0)
+    points = nodes.reshape(-1, 3)
+    sheet = Sheet(panels, mu, ((30, 8),))
+    exact = DirectEvaluator(core=CORE, far_field=False).velocity(points, [sheet])
+    tree = TreeEvaluator(core=CORE, theta=1e-3).velocity(points, [sheet])
+    np.testing.assert_allclose(tree, exact, rtol=0, atol=1e-13 * np.max(np.abs(exact)))
+
+
+def test_treecode_error_on_a_rolled_up_sheet_of_12000_panels(kernels):
+    """Max-norm error against the exact sums, relative to the largest value, on 12 000 panels.
+
+    The second-order expansions are measured on this sheet (square-root tips, curled ends) at
+    9.5e-5, 4.0e-4, 1.4e-3, 8.5e-3 (velocity at the nodes) and 6.5e-6, 2.3e-5, 5.2e-5, 3.4e-4
+    (potential 0.05 off the sheet) for theta = 0.1, 0.15, 0.2, 0.3: at least third order in theta.
+    On a rolled-up wake of the solver (docs/method.md §5.7) the velocity errors are 2.0e-4 and
+    1.8e-3 at theta = 0.15 and 0.3.
+    """
+    nodes, panels, mu = rolled_sheet(400, 30)
+    assert panels.num_panels >= 10_000
+    sheet = Sheet(panels, mu, ((400, 30),))
+    rng = np.random.default_rng(0)
+    points = nodes.reshape(-1, 3)[rng.choice(401 * 31, 1500, replace=False)]
+    exact = DirectEvaluator(core=CORE, far_field=False)
+    ue = exact.velocity(points, [sheet])
+    errors = [np.max(np.abs(TreeEvaluator(core=CORE, theta=theta).velocity(points, [sheet]) - ue)) / np.max(np.abs(ue))
+              for theta in (0.15, 0.3)]
+    assert errors[1] < 1.2e-2
+    assert errors[0] / errors[1] < 1.0 / 6.0  # theta³ would be 1/8; measured 1/21
+    off = points + np.array([0.0, 0.05, 0.0])
+    phie = exact.potential(off, [sheet])
+    phi = TreeEvaluator(core=CORE, theta=0.3).potential(off, [sheet])
+    assert np.max(np.abs(phi - phie)) / np.max(np.abs(phie)) < 5e-4
+
+
+def test_loads_with_the_treecode_match_the_direct_sum(kernels):
+    """C_T and eta of a free-wake run (default kinematics, N_c 12, N_s 16, 40 steps x 3 periods)
+    with every wake evaluation on the treecode against the direct sum: the issue's bar is 0.05%;
+    measured -0.004% / +0.006% (docs/method.md §5.7)."""
+    from tbem.config import Case, NumericsConfig
+    from tbem.results import summary
+    from tbem.unsteady import Simulation
+
+    out = {}
+    for mode in ("off", "on"):
+        sim = Simulation(Case(numerics=NumericsConfig(chordwise=12, spanwise=16, fast_wake=mode)))
+        sim.run()
+        out[mode] = summary(sim)
+    assert out["on"]["wake_evaluations"] == {"tree": None} and out["off"]["wake_evaluations"] == {"direct": None}
+    for key in ("C_T", "eta"):
+        assert abs(out["on"][key] / out["off"][key] - 1.0) < 5e-4, (key, out["on"][key], out["off"][key])
