@@ -25,6 +25,7 @@ import numpy as np
 
 from tbem._version import __version__
 from tbem.kernels import BACKENDS
+from tbem.kernels.backend import ARCHES
 from tbem.validation import InputError, require_int, require_real, show
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -37,6 +38,8 @@ _SCALE = (1e-6, 1e6)
 def _add_backend_options(p) -> None:
     p.add_argument("--backend", default=BACKENDS[0], choices=list(BACKENDS), help="kernel backend")
     p.add_argument("--threads", type=int, default=None, help="CPU threads for taichi (>= 1; default: all)")
+    p.add_argument("--arch", default="cpu", choices=list(ARCHES),
+                   help="taichi backend: the same kernels on the CPU (default, the tested one) or a GPU")
 
 
 def _check_backend_options(args) -> None:
@@ -47,8 +50,12 @@ def _check_backend_options(args) -> None:
 def _init_backend(args) -> None:
     if args.backend == "taichi":
         from tbem.kernels import init
+        from tbem.kernels.backend import ArchUnavailable
 
-        init(threads=args.threads)
+        try:
+            init(args.arch, threads=args.threads)
+        except ArchUnavailable as exc:
+            raise InputError(f"--arch = {args.arch!r} is not available here: {exc}") from None
 
 
 def _check_out_dir(out: Path, owned, overwrite: bool) -> list[Path]:

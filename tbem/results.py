@@ -28,6 +28,7 @@ from tbem.accuracy import (
     COARSE_CHORDWISE,
     CONVERGED_CHORDWISE,
 )
+from tbem.kernels.backend import current_arch
 
 #: Where |F_y| is below this fraction of max |F_y|, d(t) = M_z / F_y is masked (NaN).
 CENTRE_MASK_FRACTION = 0.01
@@ -133,6 +134,7 @@ def summary(sim) -> dict:
         "mid_span_symmetry": case.numerics.mid_span_symmetry,
         "solved_half_span": sim.symmetric,
         "fast_wake": case.numerics.fast_wake,
+        "arch": current_arch() if sim.kernels.__name__.endswith("influence") else "numpy",
         "wake_evaluations": wake_evaluations(sim.wake_evaluator),
         "strouhal": case.strouhal,
         "reduced_frequency": case.reduced_frequency,

@@ -68,6 +68,11 @@ class SimulationDiverged(RuntimeError):
     """The time stepping produced non-finite or run-away values; the message names the step."""
 
 
+#: Merging ratio of the newest panel's sub-rows in the solve (linear_strip_potential's eta): the
+#: potential of W_n and V_n moves by 1.7e-6 and 3.2e-5 of their largest values (N_c 24, N_s 48) and
+#: the solve costs a tenth of the sub-row-by-sub-row sum.
+STRIP_MERGE = 0.1
+
 #: Most trial solves per step of a strongly coupled pitch law before the step is declared diverged.
 MAX_COUPLING_ITERATIONS = 30
 
@@ -157,6 +162,9 @@ class Simulation:
         self.core = VortexCore(case.core_radius, "vatistas", 2.0)
         self.free_wake = nm.wake == "free"
         self.wake_evaluator = wake_evaluator or evaluator_for(nm.fast_wake, backend, self.core, far_field=far_field)
+        # The newest panel's sub-rows seen from a collocation point are merged where they end within
+        # STRIP_MERGE times its distance from the TE (exact: 0 with far_field=False; docs/method.md §4.2).
+        self.strip_merge = STRIP_MERGE if far_field else 0.0
 
         surface = self.body.surface
         self.panels_body = surface.panels  # body frame
@@ -289,14 +297,20 @@ class Simulation:
             grids.append((m, self.num_strips))
         return Sheet(PanelSet.from_corners(np.concatenate(corners)), np.concatenate(mu), tuple(grids))
 
-    def newest_panels(self, state: BodyState) -> PanelSet:
-        """Sub-rows of the newest panel at ``state``, from the trailing edge to the newest free wake
-        row: M * N_s panels, sub-row-major (the one at the trailing edge first). At the start, when
-        no row is free yet, the starting panel reaches dt (U e_x - V_B) downstream of the TE."""
+    def newest_edges(self, state: BodyState) -> tuple[np.ndarray, np.ndarray]:
+        """The newest panel's edges at ``state``: the trailing-edge nodes and the newest free wake
+        row, each (N_s + 1, 3) [m]; at the start, a row dt (U e_x - V_B) downstream of the TE."""
         te = state.to_frame_a(self.te_body)
         far = self.wake.newest_nodes
         if far is None:
             far = te + self.dt * (np.array([self.speed, 0.0, 0.0]) - state.point_velocity(te))
+        return te, far
+
+    def newest_panels(self, state: BodyState) -> PanelSet:
+        """Sub-rows of the newest panel at ``state``, from the trailing edge to the newest free wake
+        row: M * N_s panels, sub-row-major (the one at the trailing edge first). At the start, when
+        no row is free yet, the starting panel reaches dt (U e_x - V_B) downstream of the TE."""
+        te, far = self.newest_edges(state)
         rows = te[None] + self.subrow_edges[:, None, None] * (far - te)[None]  # (M + 1, N_s + 1, 3), TE first
         corners = sheet_corners(rows[::-1]).reshape(-1, self.num_strips, 4, 3)[::-1]  # back to TE first
         return PanelSet.from_corners(corners.reshape(-1, 4, 3))
@@ -327,10 +341,10 @@ class Simulation:
                 rhs -= self.wake_evaluator.potential(receivers, [frozen])
             newest = self.newest_panels(state)
             # Influence of the newest panel's sub-rows, per strip: W_n on mu_K^n, V_n on mu_K^(n-1).
-            d = self.kernels.doublet_potential_matrix(receivers, newest).reshape(len(receivers), -1, self.num_strips)
-            W = np.einsum("nms,m->ns", d, self.weight_current)
+            W, V = self.kernels.linear_strip_potential(receivers, *self.newest_edges(state), self.subrow_edges,
+                                                       eta=self.strip_merge)
             if self._mu_kutta_previous is not None:  # at the start the far edge carries no circulation
-                rhs -= np.einsum("nms,m->ns", d, self.weight_previous) @ self._mu_kutta_previous
+                rhs -= V @ self._mu_kutta_previous
         t_solve = time.perf_counter()
         if self.num_strips:
             mu, mu_k = self.system.solve_kutta(rhs, W, self.upper, self.lower)

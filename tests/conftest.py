@@ -9,10 +9,12 @@ os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
 
 @pytest.fixture(scope="session", autouse=True)
 def ti_cpu():
-    """Initialise Taichi once, on the CPU in float64; no test module calls ti.init itself."""
+    """Initialise Taichi once in float64, on the CPU unless ``TBEM_TEST_ARCH`` names another
+    backend (benchmarks/device_check.sh runs the parity tests under CUDA); no test module calls
+    ti.init itself."""
     from tbem.kernels import backend
 
-    backend.init(arch="cpu")
+    backend.init(arch=os.environ.get("TBEM_TEST_ARCH", "cpu"))
     yield
     import taichi as ti
 

@@ -358,6 +358,21 @@ def test_backend_choices_come_from_the_registry(capsys):
     assert "invalid choice: 'fortran'" in err and all(repr(name) in err for name in BACKENDS)
 
 
+def test_arch_choices_and_an_unavailable_gpu(tiny, tmp_path, capsys):
+    """--arch takes the Taichi backends; asking for a GPU where Taichi runs on the CPU is a named
+    error (exit 2, nothing written), never a silent CPU run."""
+    from tbem.kernels.backend import ARCHES, current_arch
+
+    assert main(["run", str(tiny), "--arch", "tpu"]) == 2
+    assert "invalid choice: 'tpu'" in capsys.readouterr().err
+    if current_arch() not in ("x64", "arm64"):
+        pytest.skip("the session runs on a GPU backend")
+    out = tmp_path / "gpu"
+    assert main(["run", str(tiny), "--arch", "cuda", "--out", str(out)]) == 2
+    assert "--arch = 'cuda' is not available here" in _error(capsys)
+    assert not out.exists() and "cuda" in ARCHES
+
+
 # existing behaviour -------------------------------------------------------------------------------
 def test_diverged_run_exits_1_with_the_message(tiny, tmp_path, capsys, monkeypatch):
     step = tbem.unsteady.Simulation.step

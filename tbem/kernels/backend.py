@@ -23,7 +23,13 @@ os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
 import taichi as ti  # noqa: E402
 from taichi.lang import impl
 
-ARCHES = {"cpu": "cpu", "cuda": "cuda", "gpu": "gpu", "vulkan": "vulkan"}
+#: ``--arch`` names and their Taichi backends (CPU is the tested default; the kernels are the same).
+ARCHES = {"cpu": "cpu", "cuda": "cuda", "vulkan": "vulkan", "metal": "metal", "gpu": "gpu"}
+CPU_ARCHES = ("x64", "arm64")
+
+
+class ArchUnavailable(RuntimeError):
+    """A GPU backend was asked for and Taichi found none (it would silently run on the CPU)."""
 
 
 def is_initialized() -> bool:
@@ -36,8 +42,9 @@ def init(arch: str = "cpu", threads: int | None = None, *, offline_cache: bool =
 
     Parameters
     ----------
-    arch : {"cpu", "cuda", "gpu", "vulkan"}
-        Taichi backend; the same kernels run on each.
+    arch : {"cpu", "cuda", "vulkan", "metal", "gpu"}
+        Taichi backend; the same kernels run on each ("gpu": whichever GPU backend Taichi finds).
+        float64 needs a backend with f64 support (CUDA and CPU; Vulkan and Metal usually lack it).
     threads : int or None
         CPU threads (``cpu_max_num_threads``); None uses all cores, or ``TBEM_THREADS`` if set.
     offline_cache : bool
@@ -48,6 +55,8 @@ def init(arch: str = "cpu", threads: int | None = None, *, offline_cache: bool =
     if is_initialized():
         if impl.get_runtime().default_fp != ti.f64:
             raise RuntimeError("Taichi was initialised elsewhere without default_fp=ti.f64; tbem needs float64")
+        if arch != "cpu" and current_arch() in CPU_ARCHES:
+            raise ArchUnavailable(f"arch = {arch!r} was asked for, but Taichi already runs on the CPU in this process")
         return
     if threads is None and os.environ.get("TBEM_THREADS"):
         threads = int(os.environ["TBEM_THREADS"])
@@ -58,6 +67,17 @@ def init(arch: str = "cpu", threads: int | None = None, *, offline_cache: bool =
         kwargs["cpu_max_num_threads"] = int(threads)
     with contextlib.redirect_stdout(sys.stderr):  # "[Taichi] Starting on arch=..." is a log line
         ti.init(arch=getattr(ti, ARCHES[arch]), **kwargs)
+    running = current_arch()
+    if arch != "cpu" and running in CPU_ARCHES:
+        raise ArchUnavailable(f"arch = {arch!r} is not available on this machine (Taichi fell back to the CPU, "
+                              f"{running}); use arch = 'cpu' or a machine with that GPU backend")
+
+
+def current_arch() -> str | None:
+    """The running Taichi backend ("x64", "cuda", ...), or None before :func:`init`."""
+    if not is_initialized():
+        return None
+    return str(impl.current_cfg().arch).split(".")[-1]
 
 
 def require_initialized() -> None:

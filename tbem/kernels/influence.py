@@ -350,3 +350,90 @@ def segment_velocity(points, starts, ends, gamma, *, core: VortexCore = NO_CORE)
         seg = np.ascontiguousarray(np.concatenate([xa.T, xb.T]))  # (6, S) structure of arrays
         _k_segment_velocity(pts, seg, gamma, float(core.radius), core.code, float(core.exponent), out)
     return out
+
+
+@ti.func
+def _strip_point(a: ti.template(), b: ti.template(), j, s: ti.f64) -> vec3:
+    """The point at fraction s of the way from row a to row b, column j."""
+    return _v(a, j) + s * (_v(b, j) - _v(a, j))
+
+
+@ti.kernel
+def _k_linear_strip_potential(pts: nd2, near: nd2, far: nd2, edges: nd1, eta: ti.f64, w_near: nd2, w_far: nd2):
+    n_edges = edges.shape[0]
+    for i, j in ti.ndrange(pts.shape[0], near.shape[0] - 1):
+        p = _v(pts, i)
+        a, b = _v(near, j), _v(near, j + 1)
+        # Distance from the near (trailing) edge segment, and the strip's length.
+        ab = b - a
+        t = ti.min(ti.max((p - a).dot(ab) / ti.max(ab.dot(ab), 1e-300), 0.0), 1.0)
+        dist = (p - (a + t * ab)).norm()
+        length = 0.5 * ((_v(far, j) - a).norm() + (_v(far, j + 1) - b).norm())
+        # Sub-rows that end within eta * dist of the near edge are merged: with Phi(s) the potential of
+        # the strip from 0 to s, int_0^sg s dPhi = sg Phi(sg) - int_0^sg Phi ds, the last integral by
+        # two-point Gauss (exact to (sg L / dist)^4 relative); the far-edge weight is s, the near 1 - s.
+        g = 0
+        while g + 1 < n_edges - 1 and edges[g + 1] * length < eta * dist:
+            g += 1
+        wn, wf = 0.0, 0.0
+        if g > 0:
+            sg = edges[g]
+            phi = doublet_quad_potential(p, a, b, _strip_point(near, far, j + 1, sg), _strip_point(near, far, j, sg))
+            acc = 0.0
+            for q in ti.static(range(2)):
+                sq = sg * (0.5 + (q - 0.5) / ti.sqrt(3.0))
+                acc += doublet_quad_potential(p, a, b, _strip_point(near, far, j + 1, sq), _strip_point(near, far, j, sq))
+            first = sg * phi - 0.5 * sg * acc
+            wf += first
+            wn += phi - first
+        for m in range(g, n_edges - 1):
+            s0, s1 = edges[m], edges[m + 1]
+            phi = doublet_quad_potential(p, _strip_point(near, far, j, s0), _strip_point(near, far, j + 1, s0),
+                                         _strip_point(near, far, j + 1, s1), _strip_point(near, far, j, s1))
+            sm = 0.5 * (s0 + s1)
+            wn += (1.0 - sm) * phi
+            wf += sm * phi
+        w_near[i, j] = wn
+        w_far[i, j] = wf
+
+
+def linear_strip_potential(points, near_nodes, far_nodes, edges, *, eta: float = 0.0):
+    """Potential at each receiver of a row of strips whose doublet strength is linear across them.
+
+    Strip j is the ruled quad from the near edge (``near_nodes[j]``, ``near_nodes[j + 1]``) to the
+    far edge (``far_nodes[j]``, ``far_nodes[j + 1]``), evaluated as constant sub-rows between the
+    fractions ``edges`` (0 at the near edge, 1 at the far edge), each at the mean of the linear
+    strength over it (docs/method.md §4.2). Sub-rows that end within ``eta`` times the receiver's
+    distance from the near edge are merged into one panel with its mid-fraction weights (0: none).
+
+    Parameters
+    ----------
+    points : array_like of shape (M, 3)
+        Receivers. [m]
+    near_nodes, far_nodes : array_like of shape (N_s + 1, 3)
+        The strips' near and far edge nodes. [m]
+    edges : array_like of shape (K + 1,)
+        Sub-row edges, increasing from 0 to 1.
+    eta : float
+        Merging ratio (>= 0).
+
+    Returns
+    -------
+    w_near, w_far : ndarray of shape (M, N_s)
+        Potential of strip j for unit strength at its near edge and zero at its far edge, and
+        the reverse. [-]
+    """
+    backend.require_initialized()
+    pts, near, far = as_points(points), as_points(near_nodes), as_points(far_nodes)
+    s = np.ascontiguousarray(edges, dtype=np.float64)
+    if near.shape != far.shape or near.shape[0] < 2:
+        raise ValueError(f"near_nodes {near.shape} and far_nodes {far.shape} must be the same (N_s + 1, 3), N_s >= 1")
+    if s.ndim != 1 or s.size < 2 or s[0] != 0.0 or s[-1] != 1.0 or np.any(np.diff(s) <= 0):
+        raise ValueError("edges must increase from 0 to 1")
+    if not (np.isfinite(eta) and eta >= 0.0):
+        raise ValueError(f"eta = {eta!r} is invalid: it must be >= 0")
+    w_near = np.zeros((pts.shape[0], near.shape[0] - 1))
+    w_far = np.zeros_like(w_near)
+    if w_near.size:
+        _k_linear_strip_potential(pts, near, far, s, float(eta), w_near, w_far)
+    return w_near, w_far

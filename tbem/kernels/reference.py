@@ -295,3 +295,43 @@ def segment_velocity(points, starts, ends, gamma, *, core: VortexCore = NO_CORE)
         return _segment_rel(ra, rb, _inv(np.sqrt(_dot(ra, ra))), _inv(np.sqrt(_dot(rb, rb))), core)
 
     return _summed(evaluate, points, gamma, True)
+
+
+def linear_strip_potential(points, near_nodes, far_nodes, edges, *, eta: float = 0.0):
+    """NumPy twin of :func:`tbem.kernels.influence.linear_strip_potential` (per receiver)."""
+    pts, near, far = as_points(points), as_points(near_nodes), as_points(far_nodes)
+    s = np.asarray(edges, dtype=float)
+    n_s = near.shape[0] - 1
+    w_near = np.zeros((pts.shape[0], n_s))
+    w_far = np.zeros_like(w_near)
+
+    def quad_phi(p, corners):
+        table = PanelSet.from_corners(np.asarray(corners)[None]).table
+        col = tuple(np.array([[c]]) for c in p)
+        return float(_doublet_phi(col, table)[0, 0])
+
+    for i, p in enumerate(pts):
+        for j in range(n_s):
+            a, b = near[j], near[j + 1]
+            ab = b - a
+            t = np.clip((p - a) @ ab / max(ab @ ab, 1e-300), 0.0, 1.0)
+            dist = np.linalg.norm(p - (a + t * ab))
+            length = 0.5 * (np.linalg.norm(far[j] - a) + np.linalg.norm(far[j + 1] - b))
+            point = lambda col, f: near[col] + f * (far[col] - near[col])  # noqa: E731
+            g = 0
+            while g + 1 < s.size - 1 and s[g + 1] * length < eta * dist:
+                g += 1
+            if g > 0:  # the merged sub-rows, as in the Taichi kernel (two-point Gauss in s)
+                sg = s[g]
+                phi = quad_phi(p, [a, b, point(j + 1, sg), point(j, sg)])
+                gauss = [quad_phi(p, [a, b, point(j + 1, sq), point(j, sq)])
+                         for sq in (sg * (0.5 - 0.5 / np.sqrt(3.0)), sg * (0.5 + 0.5 / np.sqrt(3.0)))]
+                first = sg * phi - 0.5 * sg * sum(gauss)
+                w_far[i, j] += first
+                w_near[i, j] += phi - first
+            for m in range(g, s.size - 1):
+                phi = quad_phi(p, [point(j, s[m]), point(j + 1, s[m]), point(j + 1, s[m + 1]), point(j, s[m + 1])])
+                sm = 0.5 * (s[m] + s[m + 1])
+                w_near[i, j] += (1.0 - sm) * phi
+                w_far[i, j] += sm * phi
+    return w_near, w_far

@@ -28,6 +28,7 @@ truncation error of a cluster falls like theta³.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -43,10 +44,13 @@ DIPOLE_M, DIPOLE_Q, DIPOLE_S, DIPOLE_U, DIPOLE_W, DIPOLE_ROWS = 0, 3, 12, 39, 42
 CHARGE_Q, CHARGE_P, CHARGE_W, CHARGE_TRACE, CHARGE_ROWS = 0, 1, 4, 13, 14
 
 
+@lru_cache(maxsize=256)
 def _grid_tree(rows: int, cols: int, leaf_size: int):
     """Pre-order nodes of one (rows x cols) grid, bisected in index space.
 
-    Returns (r0, r1, c0, c1, depth, parent) arrays in pre-order (parent -1 for the root).
+    Returns (r0, r1, c0, c1, depth, parent) arrays in pre-order (parent -1 for the root), read-only:
+    the topology depends on the shape alone, so it is cached (the body, the newest panel and the
+    near rows keep their shapes for a whole run).
     """
     lv = [dict(r0=np.array([0]), r1=np.array([rows]), c0=np.array([0]), c1=np.array([cols]),
                code=np.array([0], dtype=np.int64), parent=np.array([-1]))]
@@ -78,7 +82,10 @@ def _grid_tree(rows: int, cols: int, leaf_size: int):
     parent_flat = np.concatenate([level["parent"] + (offsets[d - 1] if d else 0) for d, level in enumerate(lv)])
     parent = np.where(parent_flat < 0, -1, pre[np.maximum(parent_flat, 0)])
     cat = {k: np.concatenate([level[k] for level in lv]) for k in ("r0", "r1", "c0", "c1")}
-    return (cat["r0"][order], cat["r1"][order], cat["c0"][order], cat["c1"][order], depth[order], parent[order])
+    out = (cat["r0"][order], cat["r1"][order], cat["c0"][order], cat["c1"][order], depth[order], parent[order])
+    for a in out:
+        a.flags.writeable = False
+    return out
 
 
 def _second_area_moments(panels: PanelSet) -> np.ndarray:
