@@ -38,6 +38,7 @@ import numpy as np
 from tbem.forces import Loads, PressureLoads
 from tbem.heave import heave_from_case
 from tbem.kernels import PanelSet, VortexCore, get_backend
+from tbem.kernels.tree import PanelTree
 from tbem.kinematics import BodyState
 from tbem.morino import BodySystem, MirrorBodySystem
 from tbem.pitch_laws import PITCH_LAWS, PitchDiverged, PitchState
@@ -194,6 +195,8 @@ class Simulation:
             self.system = BodySystem(self.panels_body, self.kernels)
         self.receivers = self.system.receivers  # collocation points the right-hand side is built at
         self.loads = PressureLoads(surface)
+        # The body's cluster tree in its own frame: it moves rigidly with it (docs/method.md §5.7).
+        self._body_tree = PanelTree.build(self.panels_body, [tuple(surface.shape)]) if self.num_strips else None
         self._added_inertia = None
         self.pitch_law.prepare(self.dt, self.added_inertia)
         self.pitch_state = self.pitch_law.initial(0.0)
@@ -431,11 +434,12 @@ class Simulation:
         frozen, newest = sheets
         if self.free_wake:
             state = result.state
-            body = PanelSet.from_corners(self.body_corners(state))
+            body = self.panels_body.moved(state.rotation, state.pivot)
+            body_tree = self._body_tree.moved(body, state.rotation, state.pivot)
             newest_mu = (np.outer(self.weight_current, result.mu_kutta)
                          + np.outer(self.weight_previous, result.mu_kutta_previous)).ravel()
             shape = tuple(self.body.surface.shape)
-            doublets = ([Sheet(body, result.mu, (shape,)),
+            doublets = ([Sheet(body, result.mu, (shape,), body_tree),
                          Sheet(newest, newest_mu, ((len(self.weight_current), self.num_strips),))]
                         + ([frozen] if frozen is not None else []))
             # The TE nodes leave with the fluid velocity half-way along the newest panel (midpoint
@@ -447,7 +451,7 @@ class Simulation:
             points = np.concatenate([nodes, (0.5 * (te + far))[None]])  # (rows + 1, N_s + 1, 3)
             if self.mirror is not None:  # half the columns; the others are their images
                 points = points[:, self.mirror.column_representatives]
-            velocity = self.wake_evaluator.velocity(points.reshape(-1, 3), doublets, [Sheet(body, result.sigma, (shape,))])
+            velocity = self.wake_evaluator.velocity(points.reshape(-1, 3), doublets, [Sheet(body, result.sigma, (shape,), body_tree)])
             velocity = velocity.reshape(points.shape)
             if self.mirror is not None:
                 velocity = self.mirror.mirror_columns(velocity)

@@ -38,11 +38,15 @@ class Sheet:
     grids : tuple of (int, int) or None
         The panels as consecutive structured grids of (rows, cols), each row-major (what the
         treecode bisects); None: one column in the given order.
+    tree : PanelTree or None
+        Their cluster tree, if already built (a rigid body's tree moves with it); None: built
+        when the treecode needs it.
     """
 
     panels: PanelSet
     strength: np.ndarray
     grids: tuple | None = None
+    tree: PanelTree | None = None  # the panels' cluster tree, if the caller already has it
 
     def grid_shapes(self) -> list:
         """The grids, or the whole sheet as one (N, 1) column."""
@@ -153,31 +157,53 @@ class TreeEvaluator(WakeEvaluator):
         self.core = core
         self.theta = float(theta)
         self.leaf_size = int(leaf_size)
-        self._cache = (None, None)  # (sheet, tree) of the last potential call (re-used by trial solves)
+        self._trees: dict = {}  # the last calls' trees and moments, by the identity of panels and strengths
 
-    def _tree(self, sheet: Sheet) -> PanelTree:
-        if self._cache[0] is sheet:
-            return self._cache[1]
-        return PanelTree.build(sheet.panels, sheet.grid_shapes(), self.leaf_size)
+    def _forest(self, sheets, kind: str) -> tuple[PanelTree, np.ndarray, np.ndarray] | None:
+        """The combined tree of the sheets, their strengths and their moments. Each sheet's tree and
+        moments are computed once and re-used while its panel set and strengths are (the frozen
+        wake between the solve's trial calls and the roll-up; the body for its doublets and its
+        sources): a forest's moments are its trees' moments side by side."""
+        live = [s for s in sheets if s.panels.num_panels]
+        if not live:
+            return None
+        trees, moments, cache = [], [], {}
+        for s in live:
+            key = (id(s.panels), id(s.strength), kind)
+            hit = self._trees.get(key)
+            if hit is None or hit[0] is not s.panels or hit[1] is not s.strength:
+                tree = s.tree or self._trees.get(("tree", id(s.panels)), (None, None, None))[2]
+                if tree is None or tree.panels is not s.panels:
+                    tree = PanelTree.build(s.panels, s.grid_shapes(), self.leaf_size)
+                mom = tree.charge_moments(s.strength) if kind == "charge" else tree.dipole_moments(s.strength)
+                hit = (s.panels, s.strength, tree, mom)
+            cache[key] = hit
+            cache[("tree", id(s.panels))] = (s.panels, None, hit[2])
+            trees.append(hit[2])
+            moments.append(hit[3])
+        self._trees.update(cache)
+        if len(self._trees) > 16:  # only the last calls' sheets come back (the entries hold them alive)
+            self._trees = cache
+        return (PanelTree.combine(trees), np.concatenate([s.strength for s in live]),
+                np.ascontiguousarray(np.concatenate(moments, axis=1)))
 
     def potential(self, points, doublets):
-        sheet = _merged(doublets)
-        if sheet is None:
+        forest = self._forest(doublets, "dipole")
+        if forest is None:
             return np.zeros(np.asarray(points).shape[0])
-        tree = self._tree(sheet)
-        self._cache = (sheet, tree)
-        return self.kernels.tree_doublet_potential(points, tree, sheet.strength, theta=self.theta)
+        tree, mu, mom = forest
+        return self.kernels.tree_doublet_potential(points, tree, mu, theta=self.theta, moments=mom)
 
     def velocity(self, points, doublets, sources=()):
         u = np.zeros((np.asarray(points).shape[0], 3))
-        for s in sources:
-            if s.panels.num_panels:
-                tree = PanelTree.build(s.panels, s.grid_shapes(), self.leaf_size)
-                u += self.kernels.tree_source_velocity(points, tree, s.strength, theta=self.theta)
-        sheet = _merged(doublets)
-        if sheet is not None:
-            tree = PanelTree.build(sheet.panels, sheet.grid_shapes(), self.leaf_size)
-            u += self.kernels.tree_doublet_velocity(points, tree, sheet.strength, theta=self.theta, core=self.core)
+        forest = self._forest(sources, "charge")
+        if forest is not None:
+            tree, sigma, mom = forest
+            u += self.kernels.tree_source_velocity(points, tree, sigma, theta=self.theta, moments=mom)
+        forest = self._forest(doublets, "dipole")
+        if forest is not None:
+            tree, mu, mom = forest
+            u += self.kernels.tree_doublet_velocity(points, tree, mu, theta=self.theta, core=self.core, moments=mom)
         return u
 
 

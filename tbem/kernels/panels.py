@@ -163,6 +163,23 @@ class PanelSet:
             table=np.ascontiguousarray(table),
         )
 
+    def moved(self, rotation: np.ndarray, translation: np.ndarray) -> "PanelSet":
+        """The panels after the rigid motion x -> R x + t (nothing recomputed: areas and diameters
+        are invariant, points and normals move). [m]"""
+        R = np.asarray(rotation, dtype=np.float64)
+        t = np.asarray(translation, dtype=np.float64)
+
+        def point(x):
+            return np.ascontiguousarray(x @ R.T + t)
+
+        corners, projected = point(self.corners), point(self.projected)
+        area_centroid, normal = point(self.area_centroid), np.ascontiguousarray(self.normal @ R.T)
+        table = np.concatenate([corners.reshape(-1, 12).T, projected.reshape(-1, 12).T, area_centroid.T, normal.T,
+                                self.area[None], self.diameter[None]])
+        return PanelSet(corners=corners, projected=projected, centroid=point(self.centroid),
+                        area_centroid=area_centroid, normal=normal, area=self.area, diameter=self.diameter,
+                        table=np.ascontiguousarray(table))
+
     @classmethod
     def concatenate(cls, sets) -> "PanelSet":
         """One PanelSet of several, in order (no geometry is recomputed)."""

@@ -28,7 +28,7 @@ truncation error of a cluster falls like theta³.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -88,6 +88,17 @@ def _grid_tree(rows: int, cols: int, leaf_size: int):
     return out
 
 
+def _child_levels(depth: np.ndarray, parent: np.ndarray):
+    """Per depth, deepest first: the (first, second) children of the level's parents, so that an
+    update of the parents from one of the two index sets never names a parent twice."""
+    out = []
+    for d in range(int(depth.max()), 0, -1):
+        at = np.nonzero(depth == d)[0]
+        first = at == parent[at] + 1  # in pre-order the first child follows its parent
+        out.append((at[first], at[~first]))
+    return out
+
+
 def _second_area_moments(panels: PanelSet) -> np.ndarray:
     """Central second area moment J of each flat (projected) panel about its area centroid, (N, 3, 3). [m⁴]
 
@@ -137,6 +148,10 @@ class PanelTree:
     _delta: np.ndarray  # (N, 3) panel area centroid - its leaf's centre, tree order
     _leaf_of: np.ndarray  # (N,) leaf node of each panel, tree order
     _J: np.ndarray  # (N, 3, 3) second area moments, tree order
+
+    @cached_property
+    def _levels(self):
+        return _child_levels(self.depth, self.parent)
 
     @property
     def num_nodes(self) -> int:
@@ -198,14 +213,39 @@ class PanelTree:
         reach = np.max(np.linalg.norm(corners - centre[leaf_of][:, None, :], axis=2), axis=1)
         radius = np.zeros(start.size)
         radius[leaves] = np.maximum.reduceat(reach, start[leaves])
-        for d in range(int(depth.max()), 0, -1):
-            at = np.nonzero(depth == d)[0]
-            bound = np.linalg.norm(centre[at] - centre[parent[at]], axis=1) + radius[at]
-            np.maximum.at(radius, parent[at], bound)
+        for side in _child_levels(depth, parent):
+            for at in side:
+                bound = np.linalg.norm(centre[at] - centre[parent[at]], axis=1) + radius[at]
+                radius[parent[at]] = np.maximum(radius[parent[at]], bound)
         geometry = np.ascontiguousarray(np.concatenate([centre.T, (radius ** 2)[None]]))
         delta = cen - centre[leaf_of]
         J = _second_area_moments(panels)[perm]
         return cls(panels, perm, nodes, geometry, depth, parent, delta, leaf_of, J)
+
+    @classmethod
+    def combine(cls, trees) -> "PanelTree":
+        """One forest of several trees, over the concatenation of their panel sets (nothing rebuilt)."""
+        trees = list(trees)
+        if len(trees) == 1:
+            return trees[0]
+        panel_base = np.cumsum([0] + [t.panels.num_panels for t in trees])
+        node_base = np.cumsum([0] + [t.num_nodes for t in trees])
+        nodes = []
+        for t, pb, nb in zip(trees, panel_base, node_base):
+            block = t.nodes.astype(np.int64)
+            block[NODE_START] += pb
+            block[NODE_END] += pb
+            block[NODE_SKIP] += nb
+            nodes.append(block)
+        cat = np.concatenate
+        return cls(PanelSet.concatenate([t.panels for t in trees]),
+                   np.ascontiguousarray(cat([t.perm + pb for t, pb in zip(trees, panel_base)]).astype(np.int32)),
+                   np.ascontiguousarray(cat(nodes, axis=1).astype(np.int32)),
+                   np.ascontiguousarray(cat([t.geometry for t in trees], axis=1)),
+                   cat([t.depth for t in trees]),
+                   cat([np.where(t.parent < 0, -1, t.parent + nb) for t, nb in zip(trees, node_base)]),
+                   cat([t._delta for t in trees]), cat([t._leaf_of + nb for t, nb in zip(trees, node_base)]),
+                   cat([t._J for t in trees]))
 
     # ---- moments ---------------------------------------------------------------------------------
     def _upward(self, leaf_moments, translate):
@@ -215,10 +255,21 @@ class PanelTree:
         leaves = np.nonzero(self.nodes[NODE_LEAF])[0]
         out[leaves] = leaf_moments
         centre = self.geometry[NODE_CENTRE:NODE_CENTRE + 3].T
-        for d in range(int(self.depth.max()), 0, -1):
-            at = np.nonzero(self.depth == d)[0]
-            np.add.at(out, self.parent[at], translate(out[at], centre[at] - centre[self.parent[at]]))
+        for side in self._levels:  # no parent twice in one side: plain +=
+            for at in side:
+                parent = self.parent[at]
+                out[parent] += translate(out[at], centre[at] - centre[parent])
         return out
+
+    def moved(self, panels: PanelSet, rotation: np.ndarray, translation: np.ndarray) -> "PanelTree":
+        """This tree after the rigid motion x -> R x + t of its panels (``panels``: the moved set,
+        e.g. ``self.panels.moved(R, t)``); the topology and the radii are kept."""
+        R = np.asarray(rotation, dtype=float)
+        centre = self.geometry[0:3].T @ R.T + np.asarray(translation, dtype=float)
+        geometry = np.ascontiguousarray(np.concatenate([centre.T, self.geometry[3:4]]))
+        J = np.einsum("ij,njk,lk->nil", R, self._J, R)
+        return PanelTree(panels, self.perm, self.nodes, geometry, self.depth, self.parent, self._delta @ R.T,
+                         self._leaf_of, J)
 
     def dipole_moments(self, mu: np.ndarray) -> np.ndarray:
         """Dipole moments of every node for doublet strengths ``mu`` (N,) [m²/s]: (45, n_nodes).
