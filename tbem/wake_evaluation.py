@@ -207,8 +207,10 @@ class TreeEvaluator(WakeEvaluator):
         return u
 
 
-#: Panels (doublets and sources of one call) from which ``fast_wake = "auto"`` uses the treecode:
-#: below it the direct sum is as fast or faster (benchmarks/bench_wake.py measures the crossover).
+#: Panels (doublets and sources of one call) from which ``fast_wake = "auto"`` uses the treecode.
+#: benchmarks/bench_wake.py measures the treecode 2.6x faster at 990 panels, 7x at 3000; below this
+#: size a direct sum costs under about 0.1 s a call, so "auto" keeps its smaller error (3e-5 of the
+#: largest value, against the treecode's 2e-3; docs/method.md §5.7) where it is cheap.
 AUTO_TREE_PANELS = 1500
 
 
