@@ -15,6 +15,7 @@ SI units throughout; angles in radians inside, degrees only in case files and th
 from tbem._version import __version__
 from tbem.config import Case, default_case, load_case  # noqa: E402
 from tbem.geometry.wing import rectangular_wing, wing_from_case  # noqa: E402
+from tbem.io.atomic import write_json  # noqa: E402
 from tbem.kernels import init  # noqa: E402
 from tbem.results import history_dataset, summary  # noqa: E402
 from tbem.steady import SteadySolver  # noqa: E402
@@ -23,4 +24,4 @@ from tbem.unsteady import Simulation, SimulationDiverged  # noqa: E402
 from tbem.validation import InputError  # noqa: E402
 
 __all__ = ["Case", "InputError", "Simulation", "SimulationDiverged", "StepRecord", "SteadySolver", "__version__", "default_case",
-           "history_dataset", "init", "load_case", "rectangular_wing", "summary", "wing_from_case"]
+           "history_dataset", "init", "load_case", "rectangular_wing", "summary", "wing_from_case", "write_json"]
