@@ -12,6 +12,7 @@ Usage::
 
     python studies/ladders.py --knob steps --values 40 80 160 320 [--cases default ppc_s4_st03_k4 ...]
     python studies/ladders.py --knob chordwise --values 24 48 96 --base steps_per_period=80 spanwise=30
+    python studies/ladders.py --report ...    # the tables of what has run, nothing started
 """
 
 import argparse
@@ -75,6 +76,7 @@ def main(argv=None):
     parser.add_argument("--cases", nargs="+", default=CASES, choices=CASES)
     parser.add_argument("--base", nargs="*", default=[], help="numerics keys for every run, e.g. spanwise=30")
     parser.add_argument("--out", type=Path, default=Path("runs/ladders"))
+    parser.add_argument("--report", action="store_true", help="only print the analysis of the runs already there")
     args = parser.parse_args(argv)
     base = _parse_base(args.base)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -83,7 +85,7 @@ def main(argv=None):
     def path(name, value):
         return args.out / f"{name}_{args.knob}{value}.json"
 
-    for name in args.cases:
+    for name in [] if args.report else args.cases:
         for value in args.values:
             if path(name, value).exists():
                 continue

@@ -241,9 +241,11 @@ class AutoEvaluator(WakeEvaluator):
 
 def evaluator_for(fast_wake: str, backend: str = "taichi", core: VortexCore = NO_CORE, *,
                   far_field: bool = True) -> WakeEvaluator:
-    """The evaluator of a ``numerics.fast_wake`` setting: "off" direct, "on" treecode, "auto" both."""
+    """The evaluator of a ``numerics.fast_wake`` setting: "off" direct, "on" treecode, "auto" both
+    (the direct sum alone on the NumPy backend, whose treecode is a parity reference)."""
     direct = DirectEvaluator(backend, core, far_field=far_field)
-    if fast_wake == "off":
+    if fast_wake == "off" or (fast_wake == "auto" and backend == "numpy"):
+        # The NumPy treecode walks every receiver in Python: a parity reference, not a fast path.
         return direct
     tree = TreeEvaluator(backend, core)
     if fast_wake == "on":
