@@ -128,10 +128,9 @@ def test_treecode_error_on_a_rolled_up_sheet_of_12000_panels(kernels):
     """Max-norm error against the exact sums, relative to the largest value, on 12 000 panels.
 
     The second-order expansions are measured on this sheet (square-root tips, curled ends) at
-    9.5e-5, 4.0e-4, 1.4e-3, 8.5e-3 (velocity at the nodes) and 6.5e-6, 2.3e-5, 5.2e-5, 3.4e-4
+    6.7e-5, 3.3e-4, 1.1e-3, 7.8e-3 (velocity at the nodes) and 4.8e-6, 1.9e-5, 4.9e-5, 2.7e-4
     (potential 0.05 off the sheet) for theta = 0.1, 0.15, 0.2, 0.3: at least third order in theta.
-    On a rolled-up wake of the solver (docs/method.md §5.7) the velocity errors are 2.0e-4 and
-    1.8e-3 at theta = 0.15 and 0.3.
+    On a rolled-up wake of the solver the velocity errors are smaller (docs/method.md §5.7).
     """
     nodes, panels, mu = rolled_sheet(400, 30)
     assert panels.num_panels >= 10_000
@@ -143,7 +142,7 @@ def test_treecode_error_on_a_rolled_up_sheet_of_12000_panels(kernels):
     errors = [np.max(np.abs(TreeEvaluator(core=CORE, theta=theta).velocity(points, [sheet]) - ue)) / np.max(np.abs(ue))
               for theta in (0.15, 0.3)]
     assert errors[1] < 1.2e-2
-    assert errors[0] / errors[1] < 1.0 / 6.0  # theta³ would be 1/8; measured 1/21
+    assert errors[0] / errors[1] < 1.0 / 6.0  # theta³ would be 1/8; measured 1/24
     off = points + np.array([0.0, 0.05, 0.0])
     phie = exact.potential(off, [sheet])
     phi = TreeEvaluator(core=CORE, theta=0.3).potential(off, [sheet])
@@ -166,3 +165,21 @@ def test_loads_with_the_treecode_match_the_direct_sum(kernels):
     assert out["on"]["wake_evaluations"] == {"tree": None} and out["off"]["wake_evaluations"] == {"direct": None}
     for key in ("C_T", "eta"):
         assert abs(out["on"][key] / out["off"][key] - 1.0) < 5e-4, (key, out["on"][key], out["off"][key])
+
+
+def test_the_treecode_is_smooth_in_the_receiver_position(kernels):
+    """Along a line of 4001 receivers beside a sheet, the second differences of the treecode's
+    potential are those of the exact potential (measured ratio 0.999): the blend of a node's
+    expansion into its subtree leaves no jump where a receiver crosses rho = theta r. With a hard
+    switch (EXPANSION_BLEND -> 0) the ratio is 52. A smooth potential in the pose is what lets the
+    strongly coupled pitch iteration converge to 1e-10 rad."""
+    from tbem.kernels import treecode
+
+    _, panels, mu = rolled_sheet(100, 30, length=7.5)
+    tree = PanelTree.build(panels, [(100, 30)])
+    s = np.linspace(0.0, 1.0, 4001)
+    line = np.array([0.5, 1.6, -1.0])[None] + s[:, None] * np.array([6.0, 0.0, 2.0])[None]
+    fast = treecode.tree_doublet_potential(line, tree, mu, theta=0.3)
+    exact = kernels["taichi"].doublet_potential(line, panels, mu)
+    ratio = np.max(np.abs(np.diff(fast, 2))) / np.max(np.abs(np.diff(exact, 2)))
+    assert ratio < 1.05

@@ -36,6 +36,14 @@ from tbem.kernels.panels import PanelSet
 
 #: Most panels in a leaf of the tree.
 LEAF_SIZE = 8
+#: Width of the blend between a node's expansion and its opened subtree, in the ratio
+#: x = rho / (theta r): the expansion alone for x <= 1 - EXPANSION_BLEND, the subtree alone from
+#: x >= 1, a smoothstep between (both traversals use it). A hard switch would make every evaluation
+#: jump, by the node's truncation error, where a receiver crosses rho = theta r: the potential would
+#: not be smooth in the pose, which stalls the strongly coupled pitch iteration (measured: the
+#: passive s/c = 6 case at 160 steps a period stopped at |d theta| = 2.6e-8 rad) and puts noise
+#: into dmu/dt.
+EXPANSION_BLEND = 0.1
 
 # Rows of the node tables (structure of arrays, one column per node).
 NODE_START, NODE_END, NODE_SKIP, NODE_LEAF = 0, 1, 2, 3  # int table

@@ -27,6 +27,7 @@ from tbem.kernels.elements import (
 )
 from tbem.kernels.influence import _col, _v, nd1, nd2
 from tbem.kernels.panels import ROW_CORNERS, ROW_NORMAL, ROW_PROJECTED, as_points, as_strengths
+from tbem.kernels.tree import EXPANSION_BLEND as BLEND
 from tbem.kernels.tree import PanelTree
 
 ni1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
@@ -78,28 +79,59 @@ def _panel(p, t: ti.template(), j, kind: ti.template(), rc: ti.f64, model: ti.te
     return out
 
 
+MAX_DEPTH = 64  # of the blend stack: deeper than any tree (about log2(N / 8) a grid)
+
+
+@ti.func
+def _expansion_weight(rho2: ti.f64, theta2_r2: ti.f64) -> ti.f64:
+    w = 0.0
+    if rho2 < theta2_r2:
+        x = ti.sqrt(rho2 / theta2_r2)  # in [0, 1)
+        y = ti.min(ti.max((1.0 - x) / BLEND, 0.0), 1.0)
+        w = y * y * (3.0 - 2.0 * y)
+    return w
+
+
 @ti.kernel
 def _k_tree(pts: nd2, t: nd2, strength: nd1, perm: ni1, nodes: ni2, geo: nd2, mom: nd2, theta2: ti.f64,
             kind: ti.template(), rc: ti.f64, model: ti.template(), expo: ti.f64, out: nd2):
-    """The stackless walk: expand a node with rho < theta r and skip its subtree, sum a near leaf
-    exactly, open any other node (its first child is the next node)."""
+    """The walk: expand a far node and skip its subtree, sum a near leaf exactly, open any other
+    node (its first child is the next node); a node in the blend band is both, with weights w and
+    1 - w, the subtree's weight kept on a small stack until the walk leaves it."""
     n_nodes = nodes.shape[1]
     for i in range(pts.shape[0]):
         p = _v(pts, i)
         acc = vec3(0.0, 0.0, 0.0)
+        ends = ti.Vector([0] * MAX_DEPTH)
+        saved = ti.Vector([0.0] * MAX_DEPTH)
+        top = 0
+        scale = 1.0
         k = 0
         while k < n_nodes:
+            while top > 0 and k >= ends[top - 1]:
+                top -= 1
+                scale = saved[top]
             r = p - _col(geo, 0, k)
-            if geo[3, k] < theta2 * r.dot(r):
-                acc += _cluster(r, mom, k, kind)
-                k = nodes[2, k]
-            elif nodes[3, k] == 1:
-                for q in range(nodes[0, k], nodes[1, k]):
-                    j = perm[q]
-                    acc += strength[j] * _panel(p, t, j, kind, rc, model, expo)
+            w = _expansion_weight(geo[3, k], theta2 * r.dot(r))
+            if w > 0.0:
+                acc += (scale * w) * _cluster(r, mom, k, kind)
+            if w >= 1.0:
                 k = nodes[2, k]
             else:
-                k += 1
+                if w > 0.0:
+                    ends[top] = nodes[2, k]
+                    saved[top] = scale
+                    top += 1
+                    scale *= 1.0 - w
+                if nodes[3, k] == 1:
+                    part = vec3(0.0, 0.0, 0.0)
+                    for q in range(nodes[0, k], nodes[1, k]):
+                        j = perm[q]
+                        part += strength[j] * _panel(p, t, j, kind, rc, model, expo)
+                    acc += scale * part
+                    k = nodes[2, k]
+                else:
+                    k += 1
         for c in ti.static(range(3)):
             out[i, c] = acc[c]
 

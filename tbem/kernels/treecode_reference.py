@@ -13,27 +13,48 @@ import numpy as np
 from tbem.kernels import reference as ref
 from tbem.kernels.core import NO_CORE, VortexCore
 from tbem.kernels.panels import as_points, as_strengths
+from tbem.kernels.tree import EXPANSION_BLEND as BLEND
 from tbem.kernels.tree import NODE_END, NODE_LEAF, NODE_RADIUS2, NODE_SKIP, NODE_START, PanelTree
 
 INV_4PI = 1.0 / (4.0 * np.pi)
 
 
+def _weight(rho2, theta2_r2):
+    """The expansion's weight: 1 far, 0 near, a smoothstep over the band (EXPANSION_BLEND)."""
+    if not rho2 < theta2_r2:
+        return 0.0
+    y = min(max((1.0 - np.sqrt(rho2 / theta2_r2)) / BLEND, 0.0), 1.0)
+    return y * y * (3.0 - 2.0 * y)
+
+
 def _walk(p, tree: PanelTree, theta2: float):
-    """(accepted node indices, near panel indices) for receiver p."""
+    """(node indices, their weights), (near panel indices, their weights) for receiver p."""
     nodes, geo = tree.nodes, tree.geometry
-    accepted, near = [], []
-    k, n = 0, tree.num_nodes
+    accepted, weights, near, near_w = [], [], [], []
+    stack = []  # (end of a blended subtree, the scale outside it)
+    scale, k, n = 1.0, 0, tree.num_nodes
     while k < n:
+        while stack and k >= stack[-1][0]:
+            scale = stack.pop()[1]
         r = p - geo[0:3, k]
-        if geo[NODE_RADIUS2, k] < theta2 * float(r @ r):
+        w = _weight(geo[NODE_RADIUS2, k], theta2 * float(r @ r))
+        if w > 0.0:
             accepted.append(k)
+            weights.append(scale * w)
+        if w >= 1.0:
             k = nodes[NODE_SKIP, k]
-        elif nodes[NODE_LEAF, k]:
-            near.extend(tree.perm[nodes[NODE_START, k]:nodes[NODE_END, k]].tolist())
+            continue
+        if w > 0.0:
+            stack.append((nodes[NODE_SKIP, k], scale))
+            scale *= 1.0 - w
+        if nodes[NODE_LEAF, k]:
+            idx = tree.perm[nodes[NODE_START, k]:nodes[NODE_END, k]].tolist()
+            near.extend(idx)
+            near_w.extend([scale] * len(idx))
             k = nodes[NODE_SKIP, k]
         else:
             k += 1
-    return np.array(accepted, dtype=int), np.array(near, dtype=int)
+    return (np.array(accepted, dtype=int), np.array(weights)), (np.array(near, dtype=int), np.array(near_w))
 
 
 def _radial(r):
@@ -93,12 +114,14 @@ def _each(points, tree, theta, evaluate, vector):
 
 
 def _near(element, p, tree, near, weights):
-    """Exact sum of the near panels with a reference element: scalar or (3,)."""
+    """Exact sum of the near panels (indices, walk weights) with a reference element: scalar or (3,)."""
+    idx, scale = near
     col = tuple(np.array([[c]]) for c in p)
-    v = element(col, _subset(tree.panels, near))
+    v = element(col, _subset(tree.panels, idx))
+    w = weights[idx] * scale
     if isinstance(v, tuple):
-        return np.array([(v[k] @ weights[near])[0] for k in range(3)])
-    return float((v @ weights[near])[0])
+        return np.array([(v[k] @ w)[0] for k in range(3)])
+    return float((v @ w)[0])
 
 
 def tree_doublet_velocity(points, tree: PanelTree, mu, *, theta: float, core: VortexCore = NO_CORE,
@@ -109,9 +132,10 @@ def tree_doublet_velocity(points, tree: PanelTree, mu, *, theta: float, core: Vo
 
     def evaluate(p, accepted, near):
         u = np.zeros(3)
-        if accepted.size:
-            u += _dipole_terms(p - tree.geometry[0:3, accepted].T, mom[:, accepted])[1].sum(axis=0)
-        if near.size:
+        nodes, w = accepted
+        if nodes.size:
+            u += w @ _dipole_terms(p - tree.geometry[0:3, nodes].T, mom[:, nodes])[1]
+        if near[0].size:
             u += _near(lambda q, t: ref._doublet_u(q, t, core), p, tree, near, mu)
         return u
 
@@ -125,9 +149,10 @@ def tree_doublet_potential(points, tree: PanelTree, mu, *, theta: float, moments
 
     def evaluate(p, accepted, near):
         phi = 0.0
-        if accepted.size:
-            phi += _dipole_terms(p - tree.geometry[0:3, accepted].T, mom[:, accepted])[0].sum()
-        if near.size:
+        nodes, w = accepted
+        if nodes.size:
+            phi += w @ _dipole_terms(p - tree.geometry[0:3, nodes].T, mom[:, nodes])[0]
+        if near[0].size:
             phi += _near(ref._doublet_phi, p, tree, near, mu)
         return phi
 
@@ -141,9 +166,10 @@ def tree_source_velocity(points, tree: PanelTree, sigma, *, theta: float, moment
 
     def evaluate(p, accepted, near):
         u = np.zeros(3)
-        if accepted.size:
-            u += _charge_velocity(p - tree.geometry[0:3, accepted].T, mom[:, accepted]).sum(axis=0)
-        if near.size:
+        nodes, w = accepted
+        if nodes.size:
+            u += w @ _charge_velocity(p - tree.geometry[0:3, nodes].T, mom[:, nodes])
+        if near[0].size:
             u += _near(ref._source_u, p, tree, near, sigma)
         return u
 
