@@ -71,7 +71,7 @@ class SimulationDiverged(RuntimeError):
 
 #: Merging ratio of the newest panel's sub-rows in the solve (linear_strip_potential's eta): the
 #: potential of W_n and V_n moves by 1.7e-6 and 3.2e-5 of their largest values (N_c 24, N_s 48) and
-#: the solve costs a tenth of the sub-row-by-sub-row sum.
+#: the influence costs about a ninth of the sub-row-by-sub-row sum.
 STRIP_MERGE = 0.1
 
 #: Most trial solves per step of a strongly coupled pitch law before the step is declared diverged.
@@ -320,8 +320,8 @@ class Simulation:
 
     # ---- phases ----------------------------------------------------------------------------------
     def _solve(self, state: BodyState):
-        """Phases 1-3 at ``state``: pose, sources, Morino solve, loads. Returns (StepResult, sheets):
-        the sheets are what the roll-up needs of this solve (see :meth:`_convect`)."""
+        """Phases 1-3 at ``state``: pose, sources, Morino solve, loads. Returns (StepResult, frozen):
+        the released wake's sheet of this step, which the roll-up re-uses (see :meth:`_convect`)."""
         n, t = self.n, state.t
         R, xp = state.rotation, state.pivot
         pb = self.panels_body
@@ -335,14 +335,13 @@ class Simulation:
                                      "ran away (raise the core radius or reduce the time step)")
         rhs = -self.system.source_potential(sigma)  # at the receivers (all panels, or half of a mirror)
         receivers = c_a[self.receivers]
-        frozen = newest = None
+        frozen = None
         if self.num_strips:
             if self._frozen[0] != n:  # built once a step, not once per strong-coupling trial
                 self._frozen = (n, self.frozen_sheet())
             frozen = self._frozen[1]
             if frozen is not None:
                 rhs -= self.wake_evaluator.potential(receivers, [frozen])
-            newest = self.newest_panels(state)
             # Influence of the newest panel's sub-rows, per strip: W_n on mu_K^n, V_n on mu_K^(n-1).
             W, V = self.kernels.linear_strip_potential(receivers, *self.newest_edges(state), self.subrow_edges,
                                                        eta=self.strip_merge)
@@ -365,7 +364,7 @@ class Simulation:
         ph["loads"] += time.perf_counter() - t_loads
         previous = np.zeros_like(mu_k) if self._mu_kutta_previous is None else self._mu_kutta_previous
         result = StepResult(state, mu, sigma, loads.cp, mu_k, previous, loads.force, loads.moment, loads)
-        return result, (frozen, newest)
+        return result, frozen
 
     def _solve_coupled(self, t: float):
         """Phases 1-3 for an implicit pitch law: secant iteration on theta_n until the Newmark
@@ -425,15 +424,15 @@ class Simulation:
             wake_mu=wake.active_mu, wake_shed_time=wake.shed_time[: wake.num_rows],
         )
 
-    def _convect(self, result: StepResult, sheets) -> np.ndarray:
+    def _convect(self, result: StepResult, frozen) -> np.ndarray:
         """Phase 5: move the free wake nodes with the t_n solution; return the trailing-edge nodes'
         velocity (their first move happens at the release)."""
         if not self.num_strips:
             return np.zeros((0, 3))
         nodes = self.wake.active_nodes
-        frozen, newest = sheets
         if self.free_wake:
             state = result.state
+            newest = self.newest_panels(state)  # the roll-up's sources only: built once, not per trial solve
             body = self.panels_body.moved(state.rotation, state.pivot)
             body_tree = self._body_tree.moved(body, state.rotation, state.pivot)
             newest_mu = (np.outer(self.weight_current, result.mu_kutta)
@@ -444,10 +443,7 @@ class Simulation:
                         + ([frozen] if frozen is not None else []))
             # The TE nodes leave with the fluid velocity half-way along the newest panel (midpoint
             # rule for their first step), evaluated with the other free nodes in one call.
-            te = state.to_frame_a(self.te_body)
-            far = self.wake.newest_nodes
-            if far is None:
-                far = te + self.dt * (np.array([self.speed, 0.0, 0.0]) - state.point_velocity(te))
+            te, far = self.newest_edges(state)
             points = np.concatenate([nodes, (0.5 * (te + far))[None]])  # (rows + 1, N_s + 1, 3)
             if self.mirror is not None:  # half the columns; the others are their images
                 points = points[:, self.mirror.column_representatives]

@@ -127,8 +127,9 @@ THETA = 0.3
 class TreeEvaluator(WakeEvaluator):
     """Barnes-Hut treecode over the sheets' structured grids (docs/method.md §5.7).
 
-    Each call builds the cluster tree of the (merged) sheets and their moments, O(N), and walks
-    it from every receiver: O(M log N) instead of O(M N). The near field is exact (rings with the
+    Each sheet's cluster tree and moments are built once, O(N), and re-used while the sheet is
+    (a sheet may bring its own tree); a call walks the forest of its sheets from every receiver:
+    O(M log N) instead of O(M N). The near field is exact (rings with the
     core, solid angles, source quads); the far field is the clusters' second-order expansions.
 
     Parameters

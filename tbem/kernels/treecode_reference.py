@@ -103,16 +103,6 @@ def _subset(panels, idx):
     return panels.table[:, idx]
 
 
-def _each(points, tree, theta, evaluate, vector):
-    theta2 = float(theta) ** 2
-    pts = as_points(points)
-    out = np.zeros((pts.shape[0], 3) if vector else pts.shape[0])
-    for i, p in enumerate(pts):
-        accepted, near = _walk(p, tree, theta2)
-        out[i] = evaluate(p, accepted, near)
-    return out
-
-
 def _near(element, p, tree, near, weights):
     """Exact sum of the near panels (indices, walk weights) with a reference element: scalar or (3,)."""
     idx, scale = near
@@ -124,53 +114,38 @@ def _near(element, p, tree, near, weights):
     return float((v @ w)[0])
 
 
+def _tree_sum(points, tree, weights, mom, theta, far, element, vector):
+    """Per receiver: the walk, then far(r, moments) of the weighted nodes plus the near panels."""
+    theta2 = float(theta) ** 2
+    pts = as_points(points)
+    out = np.zeros((pts.shape[0], 3) if vector else pts.shape[0])
+    for i, p in enumerate(pts):
+        (nodes, w), near = _walk(p, tree, theta2)
+        if nodes.size:
+            out[i] += w @ far(p - tree.geometry[0:3, nodes].T, mom[:, nodes])
+        if near[0].size:
+            out[i] += _near(element, p, tree, near, weights)
+    return out
+
+
 def tree_doublet_velocity(points, tree: PanelTree, mu, *, theta: float, core: VortexCore = NO_CORE,
                           moments=None) -> np.ndarray:
     """NumPy twin of :func:`tbem.kernels.treecode.tree_doublet_velocity`."""
     mu = as_strengths(mu, tree.panels.num_panels, "mu")
     mom = tree.dipole_moments(mu) if moments is None else moments
-
-    def evaluate(p, accepted, near):
-        u = np.zeros(3)
-        nodes, w = accepted
-        if nodes.size:
-            u += w @ _dipole_terms(p - tree.geometry[0:3, nodes].T, mom[:, nodes])[1]
-        if near[0].size:
-            u += _near(lambda q, t: ref._doublet_u(q, t, core), p, tree, near, mu)
-        return u
-
-    return _each(points, tree, theta, evaluate, True)
+    return _tree_sum(points, tree, mu, mom, theta, lambda r, m: _dipole_terms(r, m)[1],
+                     lambda q, t: ref._doublet_u(q, t, core), True)
 
 
 def tree_doublet_potential(points, tree: PanelTree, mu, *, theta: float, moments=None) -> np.ndarray:
     """NumPy twin of :func:`tbem.kernels.treecode.tree_doublet_potential`."""
     mu = as_strengths(mu, tree.panels.num_panels, "mu")
     mom = tree.dipole_moments(mu) if moments is None else moments
-
-    def evaluate(p, accepted, near):
-        phi = 0.0
-        nodes, w = accepted
-        if nodes.size:
-            phi += w @ _dipole_terms(p - tree.geometry[0:3, nodes].T, mom[:, nodes])[0]
-        if near[0].size:
-            phi += _near(ref._doublet_phi, p, tree, near, mu)
-        return phi
-
-    return _each(points, tree, theta, evaluate, False)
+    return _tree_sum(points, tree, mu, mom, theta, lambda r, m: _dipole_terms(r, m)[0], ref._doublet_phi, False)
 
 
 def tree_source_velocity(points, tree: PanelTree, sigma, *, theta: float, moments=None) -> np.ndarray:
     """NumPy twin of :func:`tbem.kernels.treecode.tree_source_velocity`."""
     sigma = as_strengths(sigma, tree.panels.num_panels, "sigma")
     mom = tree.charge_moments(sigma) if moments is None else moments
-
-    def evaluate(p, accepted, near):
-        u = np.zeros(3)
-        nodes, w = accepted
-        if nodes.size:
-            u += w @ _charge_velocity(p - tree.geometry[0:3, nodes].T, mom[:, nodes])
-        if near[0].size:
-            u += _near(ref._source_u, p, tree, near, sigma)
-        return u
-
-    return _each(points, tree, theta, evaluate, True)
+    return _tree_sum(points, tree, sigma, mom, theta, _charge_velocity, ref._source_u, True)
