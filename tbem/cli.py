@@ -244,6 +244,9 @@ def _add_run(sub) -> None:
                    "vtk/*.pvd) first; without it such a folder is refused")
     p.add_argument("--vtk-every", type=int, default=None,
                    help="VTK snapshot every N steps (default: 20 a period; 0 for none)")
+    p.add_argument("--wake-every", type=int, default=0,
+                   help="wake.nc snapshot every K steps (default 0: the last step and the step one period "
+                   "before it, which the wake balances need)")
     _add_backend_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress")
     p.add_argument("--json", action="store_true",
@@ -293,11 +296,13 @@ class _PlainProgress:
 def _run_unsteady(args) -> int:
     from tbem.io.run_output import RUN_OUTPUTS, RunWriter
     from tbem.results import summary as make_summary
+    from tbem.results import wake_attributes
     from tbem.unsteady import Simulation, SimulationDiverged
 
     _check_backend_options(args)
     if args.vtk_every is not None:
         require_int("--vtk-every", args.vtk_every, minimum=0)
+    require_int("--wake-every", args.wake_every, minimum=0)
     case = _load_case(args.case)
     nsp = case.numerics.steps_per_period
     vtk_every = max(1, nsp // 20) if args.vtk_every is None else args.vtk_every
@@ -306,7 +311,8 @@ def _run_unsteady(args) -> int:
     _init_backend(args)
     sim = Simulation(case, backend=args.backend)
     _prepare_out_dir(args.out, old)
-    writer = RunWriter(args.out, vtk_every=vtk_every, num_steps=sim.num_steps, case=case.to_dict())
+    writer = RunWriter(args.out, vtk_every=vtk_every, num_steps=sim.num_steps, case=case.to_dict(),
+                       wake_every=args.wake_every, steps_per_period=nsp, wake_attrs=wake_attributes(sim))
     sim.observers.append(writer)
     info = sys.stderr if args.json else sys.stdout
     print(f"tbem {__version__} run: {case.wing.section}, s/c = {case.wing.span / case.wing.chord:g}, "
@@ -353,7 +359,7 @@ def _run_unsteady(args) -> int:
           + f"; {summary['seconds_per_step_last_period']:.3f} s/step in the last period")
     for warning in summary["warnings"]:
         print(f"  warning: {warning}")
-    print(f"  wrote {paths['summary']}, {paths['history']}")
+    print(f"  wrote {paths['summary']}, {paths['history']}" + (f", {paths['wake']}" if "wake" in paths else ""))
     if "series" in paths:
         print(f"  ParaView: {paths['series']} (body and wake; also vtk/body.pvd, vtk/wake.pvd)")
     return EXIT_OK

@@ -191,6 +191,18 @@ def physical_warnings(summary: dict) -> list[str]:
     return out
 
 
+def wake_attributes(sim) -> dict:
+    """The scalars wake.nc carries beside its arrays, so that the wake diagnostics need no case
+    parsing: density, speed, chord, span, heave amplitude, frequency, step, core radius."""
+    case = sim.case
+    return {"density": float(case.flow.density), "speed": float(case.flow.speed), "chord": float(case.wing.chord),
+            "span": float(case.wing.span), "heave_amplitude": float(case.heave.amplitude),
+            "frequency": float(case.frequency), "dt": float(sim.dt),
+            "steps_per_period": int(case.numerics.steps_per_period), "core_radius": float(case.core_radius),
+            "fast_wake": case.numerics.fast_wake, "wake": case.numerics.wake, "pitch_law": case.pitch.law,
+            "units": "SI: density kg/m3, speed m/s, chord span heave_amplitude core_radius m, frequency Hz, dt s"}
+
+
 def history_dataset(sim):
     """Time histories as an xarray.Dataset with units and long names (written to history.nc)."""
     import xarray as xr

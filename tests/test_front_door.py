@@ -247,7 +247,7 @@ def test_run_refuses_an_old_run_folder_unless_overwrite(tiny, tmp_path, capsys):
     assert json.loads((out / "summary.json").read_text()) == before  # untouched
     # With --overwrite and no snapshots this time, no stale series or snapshot survives beside the summary.
     assert main(["run", str(tiny), "--out", str(out), "--quiet", "--overwrite", "--vtk-every", "0"]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["history.nc", "notes.txt", "summary.json", "vtk"]
+    assert sorted(p.name for p in out.iterdir()) == ["history.nc", "notes.txt", "summary.json", "vtk", "wake.nc"]
     assert sorted(p.name for p in (out / "vtk").iterdir()) == ["camera.pvsm"]
     assert (out / "notes.txt").read_text() == "mine"
     # History files and summaries alone also count as an earlier run's.

@@ -18,10 +18,10 @@ LAYERS = {
     1: ["tbem.kernels.influence", "tbem.kernels.reference", "tbem.kinematics", "tbem.heave", "tbem.resources",
         "tbem.geometry.airfoils", "tbem.geometry.mesh", "tbem.io.vtk", "tbem.kernels.tree"],
     2: ["tbem.kernels", "tbem.kernels.treecode", "tbem.kernels.treecode_reference", "tbem.geometry.primitives", "tbem.geometry.wing", "tbem.structure",
-        "tbem.surface_gradient", "tbem.morino", "tbem.records"],
+        "tbem.surface_gradient", "tbem.morino", "tbem.records", "tbem.io.wake_output"],
     3: ["tbem.pitch_laws", "tbem.forces", "tbem.wake_evaluation"],
     4: ["tbem.config", "tbem.steady", "tbem.unsteady"],
-    5: ["tbem.results"],
+    5: ["tbem.results", "tbem.field"],
     6: ["tbem.io.run_output", "tbem.convergence"],
     7: ["tbem.cli", "tbem"],
     8: ["tbem.__main__"],
@@ -106,3 +106,23 @@ def test_no_ti_init_at_import():
                         owner = call.func.value
                         if isinstance(owner, ast.Name) and owner.id in ("ti", "taichi"):
                             raise AssertionError(f"{path} calls {owner.id}.init at import")
+
+
+def test_diagnostics_use_only_the_public_tbem_api():
+    """diagnostics reads run folders and the public tbem namespace (tbem.__all__), never the
+    solver's modules: ``import tbem`` and ``from tbem import <public name>`` only."""
+    import tbem
+
+    problems = []
+    for path in _modules("diagnostics"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                problems += [f"{path.name}: import {a.name}" for a in node.names
+                             if a.name.startswith("tbem.")]
+            elif isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "tbem":
+                if node.module != "tbem":
+                    problems.append(f"{path.name}: from {node.module} import ...")
+                else:
+                    problems += [f"{path.name}: from tbem import {a.name} (not in tbem.__all__)"
+                                 for a in node.names if a.name not in tbem.__all__]
+    assert not problems, "\n".join(problems)

@@ -4,6 +4,7 @@ Layout of the output folder::
 
     summary.json    C_T, C_P, eta, ... the case and the tbem version (written last, on success)
     history.nc      time histories with units and long names (xarray / NetCDF4 via h5netcdf)
+    wake.nc         the wake sheet and the body on their grids, for tbem-wake (tbem.io.wake_output)
     vtk/run.pvd     ParaView time series of body (part 0) and wake (part 1) together
     vtk/body.pvd    the body alone (cell data mu, sigma, Cp)
     vtk/wake.pvd    the wake sheet incl. the Kutta strip alone (cell data mu)
@@ -24,10 +25,11 @@ from xml.sax.saxutils import quoteattr
 from tbem._version import __version__
 from tbem.io.atomic import atomic_path, write_json, write_text
 from tbem.io.vtk import write_surface
+from tbem.io.wake_output import WakeRecorder, write_wake
 
 
 #: The files a flapping run owns: names in the output folder, and patterns in its ``vtk/``.
-RUN_OUTPUTS = (("summary.json", "history.nc"), ("*.vtp", "*.pvd"))
+RUN_OUTPUTS = (("summary.json", "history.nc", "wake.nc"), ("*.vtp", "*.pvd"))
 #: The files ``tbem steady --out`` owns.
 STEADY_OUTPUTS = (("body.vtp", "summary.json"), ())
 
@@ -74,9 +76,17 @@ class RunWriter:
         Steps of the run (the last one is always written).
     case : dict
         The case, recorded in every file with the tbem version.
+    wake_every : int or None
+        Keep a wake.nc snapshot every this many steps (0: the last step and the one a period
+        before it only); None writes no wake.nc.
+    steps_per_period : int
+        Steps a period (which step is one period before the last).
+    wake_attrs : dict, optional
+        Extra attributes of wake.nc (density, speed, core radius, ...).
     """
 
-    def __init__(self, out_dir, vtk_every: int = 1, *, num_steps: int, case: dict) -> None:
+    def __init__(self, out_dir, vtk_every: int = 1, *, num_steps: int, case: dict, wake_every: int | None = None,
+                 steps_per_period: int = 1, wake_attrs: dict | None = None) -> None:
         self.out_dir = Path(out_dir)
         self.vtk_dir = self.out_dir / "vtk"
         self.vtk_every = int(vtk_every)
@@ -86,6 +96,10 @@ class RunWriter:
         (self.out_dir / "summary.json").unlink(missing_ok=True)
         self.body_entries: list[tuple[float, str]] = []
         self.wake_entries: list[tuple[float, str]] = []
+        self.case = case
+        self.wake_attrs = dict(wake_attrs or {})
+        self.wake = (None if wake_every is None else
+                     WakeRecorder(wake_every, num_steps=num_steps, steps_per_period=steps_per_period))
 
     def snapshot(self, record) -> None:
         """Write the body and the wake of a :class:`tbem.records.StepRecord` (the solve instant t_n)."""
@@ -103,11 +117,13 @@ class RunWriter:
     def __call__(self, record) -> None:
         """Per-step observer (see :attr:`tbem.unsteady.Simulation.observers`)."""
         n = record.n
+        if self.wake is not None:
+            self.wake(record)
         if self.vtk_every and (n % self.vtk_every == 0 or n == self.num_steps - 1):
             self.snapshot(record)
 
     def finish(self, sim, summary: dict) -> dict:
-        """Write the series files, history.nc and (last) summary.json; return the paths."""
+        """Write the series files, history.nc, wake.nc and (last) summary.json; return the paths."""
         from tbem.results import history_dataset
 
         paths = {}
@@ -127,5 +143,32 @@ class RunWriter:
         with atomic_path(self.out_dir / "history.nc") as tmp:
             ds.to_netcdf(tmp, engine="h5netcdf")
         paths["history"] = self.out_dir / "history.nc"
+        if self.wake is not None and self.wake.snapshots:
+            paths["wake"] = write_wake(self.out_dir / "wake.nc", self.wake.snapshots, case=self.case,
+                                       attrs=self.wake_attrs)
         paths["summary"] = write_json(self.out_dir / "summary.json", summary)
         return paths
+
+
+def run_case(case, out_dir, *, vtk_every: int = 0, wake_every: int = 0, backend: str = "taichi", progress=None) -> dict:
+    """Run ``case`` (a :class:`tbem.config.Case`) and write its run folder, as ``tbem run`` does:
+    summary.json (last, on success), history.nc, wake.nc and the VTK series. Returns the summary.
+
+    For scripts and sweeps; needs :func:`tbem.init`. An earlier run's outputs in ``out_dir`` are
+    removed first (an interrupted run therefore never leaves a summary beside newer files).
+    ``SimulationDiverged`` propagates, with no summary written.
+    """
+    from tbem.results import summary as make_summary
+    from tbem.results import wake_attributes
+    from tbem.unsteady import Simulation
+
+    remove_outputs(existing_outputs(out_dir))
+    sim = Simulation(case, backend=backend)
+    writer = RunWriter(out_dir, vtk_every=vtk_every, num_steps=sim.num_steps, case=case.to_dict(),
+                       wake_every=wake_every, steps_per_period=case.numerics.steps_per_period,
+                       wake_attrs=wake_attributes(sim))
+    sim.observers.append(writer)
+    sim.run(progress=progress)
+    result = make_summary(sim)
+    writer.finish(sim, result)
+    return result

@@ -1,0 +1,119 @@
+"""Does the wake qualify the propulsor? Rank and linear correlations of ring metrics with C_T, eta.
+
+For every ring metric of :data:`diagnostics.metrics.RING_METRICS` against C_T and eta:
+Spearman's rho and Pearson's r with their two-sided p-values (``scipy.stats``), over the runs
+that have the metric (NaN-free pairs; at least 3). Written as a CSV and as a PNG scatter matrix
+with the coefficients printed on each panel.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+
+import numpy as np
+
+from diagnostics.metrics import PERFORMANCE, RING_METRICS
+
+#: Fewest runs with a metric for its coefficients to be computed.
+MIN_RUNS = 3
+
+
+def expand_run_folders(paths) -> list[Path]:
+    """Run folders from arguments that are run folders or folders of run folders (a sweep's
+    results: any depth below, each holding a summary.json and a wake.nc)."""
+    out = []
+    for p in map(Path, paths):
+        if (p / "summary.json").is_file():
+            out.append(p)
+        elif p.is_dir():
+            found = sorted({q.parent for q in p.rglob("summary.json") if (q.parent / "wake.nc").is_file()})
+            out += found
+        else:
+            out.append(p)  # open_run names what is missing
+    return out
+
+
+def correlations(rows: list[dict]) -> list[dict]:
+    """Coefficients of every ring metric against every performance figure over ``rows``
+    (:func:`diagnostics.metrics.run_metrics` dicts)."""
+    from scipy import stats
+
+    out = []
+    for metric in RING_METRICS:
+        for perf in PERFORMANCE:
+            x = np.array([r.get(metric, np.nan) for r in rows], dtype=float)
+            y = np.array([r.get(perf, np.nan) for r in rows], dtype=float)
+            ok = np.isfinite(x) & np.isfinite(y)
+            entry = {"metric": metric, "performance": perf, "runs": int(ok.sum())}
+            if ok.sum() >= MIN_RUNS and np.ptp(x[ok]) > 0 and np.ptp(y[ok]) > 0:
+                s = stats.spearmanr(x[ok], y[ok])
+                p = stats.pearsonr(x[ok], y[ok])
+                entry.update(spearman=float(s.statistic), spearman_p=float(s.pvalue),
+                             pearson=float(p.statistic), pearson_p=float(p.pvalue))
+            else:
+                entry.update(spearman=np.nan, spearman_p=np.nan, pearson=np.nan, pearson_p=np.nan)
+            out.append(entry)
+    return out
+
+
+def csv_text(table: list[dict]) -> str:
+    """The coefficient table as CSV text."""
+    buf = io.StringIO()
+    fields = ["metric", "performance", "runs", "spearman", "spearman_p", "pearson", "pearson_p"]
+    writer = csv.DictWriter(buf, fieldnames=fields)
+    writer.writeheader()
+    for row in table:
+        writer.writerow({k: (f"{row[k]:.6g}" if isinstance(row[k], float) else row[k]) for k in fields})
+    return buf.getvalue()
+
+
+def metrics_csv_text(rows: list[dict]) -> str:
+    """The per-run metrics as CSV text (one row a run)."""
+    buf = io.StringIO()
+    fields = ["run", "label", *PERFORMANCE, *RING_METRICS, "rings", "rings_last_period"]
+    writer = csv.DictWriter(buf, fieldnames=fields, extrasaction="ignore")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: (f"{row[k]:.6g}" if isinstance(row.get(k), float) else row.get(k)) for k in fields})
+    return buf.getvalue()
+
+
+def scatter_matrix(rows: list[dict], table: list[dict], out) -> Path:
+    """PNG: one panel per (metric, performance) pair, the coefficients printed on it; atomic."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    import tbem
+
+    coeff = {(e["metric"], e["performance"]): e for e in table}
+    metrics = list(RING_METRICS)
+    fig, axes = plt.subplots(len(metrics), len(PERFORMANCE), figsize=(4.2 * len(PERFORMANCE), 2.3 * len(metrics)),
+                             squeeze=False, constrained_layout=True)
+    laws = sorted({r["label"].split(" pitch")[0] for r in rows})
+    markers = dict(zip(laws, "os^Dv<>"))
+    for i, metric in enumerate(metrics):
+        for j, perf in enumerate(PERFORMANCE):
+            ax = axes[i, j]
+            for law in laws:
+                pts = [(r.get(metric, np.nan), r[perf]) for r in rows if r["label"].startswith(law)]
+                x, y = np.array(pts, dtype=float).T if pts else (np.array([]), np.array([]))
+                ax.scatter(x, y, s=18, marker=markers[law], label=law)
+            e = coeff[(metric, perf)]
+            ax.text(0.02, 0.97, f"Spearman {e['spearman']:.2f} (p {e['spearman_p']:.2g})\n"
+                    f"Pearson {e['pearson']:.2f} (p {e['pearson_p']:.2g}), n = {e['runs']}",
+                    transform=ax.transAxes, va="top", fontsize=7,
+                    bbox={"facecolor": "white", "alpha": 0.7, "lw": 0})
+            ax.set_xlabel(f"{metric} [{RING_METRICS[metric][1]}]", fontsize=8)
+            ax.set_ylabel(perf, fontsize=8)
+            ax.tick_params(labelsize=7)
+    axes[0, 0].legend(fontsize=7, loc="lower right")
+    fig.suptitle(f"wake ring metrics against C_T and eta ({len(rows)} runs)")
+    out = Path(out)
+    with tbem.atomic_path(out) as tmp:
+        fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    return out

@@ -1,0 +1,262 @@
+"""The wake diagnostics (docs/method.md §9): synthetic sheets with known answers, the impulse of a
+sphere, invariances, and real runs read back from their folders (rings, balances, pictures, CLI)."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from diagnostics.balance import balance
+from diagnostics.cli import main as wake_main
+from diagnostics.rings import find_rings, regions, sheet_impulse, vortex_lines
+from diagnostics.rundir import RunFolderError, Snapshot, open_run
+from tbem.cli import main as tbem_main
+
+RHO = 1000.0
+
+
+def flat_sheet(mu_of, rows=60, strips=60, size=4.0):
+    """A flat sheet in the x-z plane (normal +y), nodes on [-size/2, size/2]², mu from mu_of(x, z)
+    at the panel centroids: a Snapshot with no body."""
+    x = np.linspace(-size / 2, size / 2, rows + 1)
+    z = np.linspace(-size / 2, size / 2, strips + 1)
+    X, Z = np.meshgrid(x, z, indexing="ij")
+    nodes = np.stack([X, np.zeros_like(X), Z], axis=-1)
+    centroid = 0.25 * (nodes[1:, 1:] + nodes[1:, :-1] + nodes[:-1, 1:] + nodes[:-1, :-1])
+    area = np.diff(x)[:, None] * np.diff(z)[None, :]
+    vector_area = np.zeros(area.shape + (3,))
+    vector_area[..., 1] = area
+    mu = mu_of(centroid[..., 0], centroid[..., 2])
+    return Snapshot(step=0, t=float(rows), wake_nodes=nodes, wake_mu=mu, wake_centroid=centroid,
+                    wake_vector_area=vector_area, wake_shed_time=np.arange(rows, dtype=float),
+                    body_nodes=np.zeros((2, 2, 3)), body_mu=np.zeros(1), body_sigma=np.zeros(1), body_cp=np.zeros(1),
+                    body_normal=np.zeros((1, 3)), body_area=np.zeros(1))
+
+
+def test_top_hat_disk_gives_back_its_circulation_area_normal_and_impulse():
+    gamma, radius = 0.7, 1.2
+    snap = flat_sheet(lambda x, z: np.where(x**2 + z**2 < radius**2, gamma, 0.0))
+    (ring,) = find_rings(snap, RHO, period=1e9).rings
+    inside = snap.wake_mu > 0
+    area = float(snap.wake_vector_area[inside][:, 1].sum())
+    assert ring.circulation == pytest.approx(gamma, rel=1e-14)
+    np.testing.assert_allclose(ring.vector_area, [0.0, area, 0.0], atol=1e-14)
+    assert area == pytest.approx(np.pi * radius**2, rel=0.02)  # the staircase disk of 60 x 60 panels
+    np.testing.assert_allclose(ring.impulse, [0.0, -RHO * gamma * area, 0.0], rtol=1e-13, atol=1e-9)
+    assert ring.coherence == pytest.approx(1.0, rel=1e-13)  # a top-hat is one ring of circulation Gamma
+    assert ring.radius == pytest.approx(radius, rel=0.01)
+    assert ring.jet_angle_deg == pytest.approx(90.0)  # impulse along -y: across the stream
+    assert ring.tilt_deg == pytest.approx(90.0)  # the plane contains the stream
+    np.testing.assert_allclose(ring.centroid, 0.0, atol=1e-12)
+
+
+def test_truncated_gaussian_ring_has_the_analytic_coherence_below_one():
+    """mu = Gamma0 (exp(-r²/2s²) - exp(-Rd²/2s²)) on r < Rd: kappa = int mu dA / (max mu pi Rd²)
+    = [2 pi s² (1 - e) - pi Rd² e] / ((1 - e) pi Rd²), e = exp(-Rd²/2s²)."""
+    g0, s, rd = 1.0, 0.5, 1.5
+    e = np.exp(-rd**2 / (2 * s**2))
+    snap = flat_sheet(lambda x, z: np.where(x**2 + z**2 < rd**2, g0 * (np.exp(-(x**2 + z**2) / (2 * s**2)) - e), 0.0),
+                      rows=200, strips=200)
+    (ring,) = find_rings(snap, RHO, period=1e9).rings
+    kappa = (2 * np.pi * s**2 * (1 - e) - np.pi * rd**2 * e) / ((1 - e) * np.pi * rd**2)
+    assert kappa < 0.25
+    # Discretisation: the staircase disk's area (200 panels across) and the centroid peak, ~0.5%.
+    assert ring.coherence == pytest.approx(kappa, rel=0.01)
+
+
+def test_sign_regions_and_fragments():
+    """Alternating bands (4 wavelengths along the rows) are separate rings; the regions at the
+    first and last rows are incomplete; one flipped panel is a fragment, not a ring."""
+    snap = flat_sheet(lambda x, z: np.sin(2 * np.pi * (x + 0.01)) * np.cos(np.pi * z / 4.2), rows=80, strips=20)
+    analysis = find_rings(snap, RHO, period=1e9)
+    assert analysis.incomplete == 2 and analysis.fragments == 0
+    assert len(analysis.rings) == 6  # 8 half-wave bands at the centroids (x in [-1.975, 1.975]), less the two end ones
+    signs = [r.sign for r in analysis.rings]
+    assert all(a == -b for a, b in zip(signs, signs[1:]))
+    mu = snap.wake_mu.copy()
+    mu[44, 10] = -1e-3 * np.sign(mu[44, 10])  # mid-band: surrounded by the other sign
+    again = find_rings(Snapshot(**{**snap.__dict__, "wake_mu": mu}), RHO, period=1e9)
+    assert again.fragments == 1 and len(again.rings) == len(analysis.rings)
+    assert len(regions(mu)) == len(regions(snap.wake_mu)) + 1
+
+
+def test_vortex_lines_are_the_iso_mu_circles_of_a_gaussian():
+    s = 0.5
+    snap = flat_sheet(lambda x, z: np.exp(-(x**2 + z**2) / (2 * s**2)), rows=80, strips=80)
+    for level, xyz in vortex_lines(snap, levels=[0.5]):
+        r = np.hypot(xyz[:, 0], xyz[:, 2])
+        expected = s * np.sqrt(2 * np.log(1 / level))
+        assert np.max(np.abs(r - expected)) < 0.01  # bilinear on a 0.05 grid
+        np.testing.assert_allclose(xyz[:, 1], 0.0, atol=1e-14)
+
+
+def test_translating_sphere_impulse_is_half_the_displaced_mass_times_its_velocity(kernels):
+    """A body at rest in U e_x is a body moving with V = -U e_x in fluid at rest: I_B = rho Vol V / 2
+    (sign included), to second order in the panel size. Measured against the exact sphere:
+    -0.94% / -0.23% / -0.055% at 240 / 960 / 3840 panels."""
+    from tbem.geometry.primitives import sphere
+    from tbem.morino import BodySystem
+
+    U = 1.5
+    expected = 0.5 * RHO * (4.0 / 3.0) * np.pi * np.array([-U, 0.0, 0.0])
+    errors = []
+    for n_lon, n_lat in [(20, 12), (40, 24)]:
+        p = sphere(1.0, n_lon, n_lat).panels
+        system = BodySystem(p, kernels["taichi"])
+        mu = system.solve(-system.B @ (-p.normal @ np.array([U, 0.0, 0.0])))
+        impulse = sheet_impulse(mu, p.vector_area, RHO)
+        np.testing.assert_allclose(impulse[1:], 0.0, atol=1e-9 * abs(expected[0]))
+        errors.append(impulse[0] / expected[0] - 1.0)
+    assert abs(errors[1]) < 3e-3
+    assert abs(errors[0]) / abs(errors[1]) > 3.5  # second order: 4 per halving (measured 4.2)
+
+
+def _moved(snap, rotation=np.eye(3), shift=np.zeros(3)):
+    """The snapshot moved by x -> R x + shift. For a reflection R the vector areas map as vectors,
+    a -> R a: the sheet's normal is defined physically (towards the side continuing the upper
+    surface), which the mirror image keeps, not by the (reversed) corner order."""
+    def pt(a):
+        return a @ rotation.T + shift
+
+    va = snap.wake_vector_area @ rotation.T
+    nodes = pt(snap.wake_nodes)
+    return Snapshot(**{**snap.__dict__, "wake_nodes": nodes, "wake_centroid": pt(snap.wake_centroid),
+                       "wake_vector_area": va})
+
+
+@pytest.fixture(scope="module")
+def real_run(tmp_path_factory):
+    """A short real free-wake run (N_c 8, N_s 6, 40 steps a period, 3 periods, ~4 s), wake.nc every
+    10 steps."""
+    out = tmp_path_factory.mktemp("runs") / "small"
+    case = out.parent / "small.toml"
+    case.write_text("[numerics]\nchordwise = 8\nspanwise = 6\nsteps_per_period = 40\nperiods = 3\n")
+    assert tbem_main(["run", str(case), "--out", str(out), "--quiet", "--vtk-every", "0", "--wake-every", "10"]) == 0
+    return out
+
+
+def test_metrics_are_invariant_under_translation_and_mirror_consistent(real_run):
+    run = open_run(real_run)
+    snap = run.snapshot()
+    base = find_rings(snap, RHO, run.period).rings
+    shifted = find_rings(_moved(snap, shift=np.array([3.0, -2.0, 5.0])), RHO, run.period).rings
+    mirror_z = np.diag([1.0, 1.0, -1.0])
+    mirrored = find_rings(_moved(snap, mirror_z), RHO, run.period).rings
+    assert len(base) == len(shifted) == len(mirrored) >= 3
+    for a, b, m in zip(base, shifted, mirrored):
+        for name in ("circulation", "radius", "coherence", "jet_angle_deg", "tilt_deg", "sheet_length"):
+            assert getattr(b, name) == pytest.approx(getattr(a, name), rel=1e-12)
+            assert getattr(m, name) == pytest.approx(getattr(a, name), rel=1e-12)
+        np.testing.assert_allclose(b.impulse, a.impulse, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(b.centroid, a.centroid + [3.0, -2.0, 5.0], rtol=1e-12)
+        # Reflected in the mid-span plane: I_z changes sign (it is ~0 for this symmetric wing).
+        np.testing.assert_allclose(m.impulse, a.impulse * [1, 1, -1], rtol=1e-12, atol=1e-9)
+
+
+def test_two_rings_per_period_on_a_real_run(real_run):
+    run = open_run(real_run)
+    analysis = find_rings(run.snapshot(), run.density, run.period)
+    nsp = int(run.attrs["steps_per_period"])
+    rings = analysis.rings
+    # 3 periods: 6 half-period regions, the first touching the starting vortex and one still
+    # forming at the trailing edge -> 5 complete rings.
+    assert len(rings) == 5
+    assert all(a.sign == -b.sign for a, b in zip(rings, rings[1:]))
+    for r in rings:
+        assert abs((r.rows[1] - r.rows[0] + 1) - nsp / 2) <= 2  # half a period of shed rows
+    # Rings of one sign are a wavelength apart, about U / f (the sheet convects at about U).
+    lam = analysis.wavelength * (1.0 / run.period) / run.speed
+    assert 0.9 < lam < 1.15
+    assert run.steps() == list(range(0, 120, 10)) + [119] or 119 in run.steps()
+    assert 79 in run.steps()  # one period before the last: the balances need it
+
+
+def test_wake_nc_records_the_case_version_and_the_last_sheet(real_run):
+    import xarray as xr
+
+    import tbem
+
+    with xr.open_dataset(real_run / "wake.nc", engine="h5netcdf") as ds:
+        assert ds.attrs["tbem_version"] == tbem.__version__
+        assert json.loads(ds.attrs["case"])["numerics"]["chordwise"] == 8
+        assert ds["wake_mu"].attrs["units"] == "m2/s" and "long_name" in ds["wake_nodes"].attrs
+        rows = ds["wake_rows"].values
+        assert rows[-1] == 119  # 118 frozen rows + the newest panel
+        assert np.all(np.isnan(ds["wake_mu"].values[0, rows[0]:]))  # padded beyond a snapshot's rows
+    hist = open_run(real_run).history
+    mu_k = hist["mu_kutta"].values
+    last = open_run(real_run).snapshot()
+    # The newest panel's strength is the mean of mu_K^n and mu_K^(n-1).
+    np.testing.assert_allclose(last.wake_mu[-1], 0.5 * (mu_k[-1] + mu_k[-2]), rtol=1e-12)
+
+
+def test_balances_close_on_a_short_real_run(tmp_path):
+    """The built-in case (N_c 20, N_s 16, 40 steps a period, 3 periods; ~6 s). Measured: impulse
+    route +4.3%, energy +4.5% of <P_in>. The bound is what this mesh allows: the pressure-
+    integrated thrust of N_c 20 is itself a few per cent high (docs/method.md RC8: 1.5-5% at
+    coarse meshes); the slow tier checks the converged mesh against the issue's 3% / 5%."""
+    out = tmp_path / "default"
+    assert tbem_main(["run", "--out", str(out), "--quiet", "--vtk-every", "0"]) == 0
+    b = balance(open_run(out))
+    assert abs(b["impulse"]["relative_gap"]) < 0.06
+    assert abs(b["energy"]["relative_gap"]) < 0.06
+    # The body's impulse is periodic: its change over the period is small beside the wake's.
+    assert abs(b["impulse"]["body_change"][0]) < 1e-2 * abs(b["impulse"]["wake_change"][0])
+
+
+def test_picture_renders_offscreen_with_the_mu_range(real_run, tmp_path):
+    from PIL import Image
+
+    out = tmp_path / "wake.png"
+    assert wake_main(["picture", str(real_run), "--out", str(out), "--window", "640", "360"]) == 0
+    img = np.asarray(Image.open(out).convert("RGB")).astype(int)
+    assert img.shape == (360, 640, 3)
+    assert img.std() > 10  # not blank
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    reds = np.sum((r > 150) & (r - b > 60))
+    blues = np.sum((b > 150) & (b - r > 60))
+    assert reds > 100 and blues > 100  # both ends of the symmetric mu colour map appear
+
+
+def test_cli_rings_balance_compare_correlate(real_run, tmp_path, capsys):
+    assert wake_main(["rings", str(real_run), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert len(data["rings"]) == 5 and data["last_period"]["rings_last_period"] == 2
+    assert wake_main(["balance", str(real_run), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert set(data) >= {"impulse", "energy", "interval"}
+    assert wake_main(["compare", str(real_run), str(real_run), "--no-picture"]) == 0
+    assert "coherence" in capsys.readouterr().out
+    # correlate: a folder of run folders (three copies with their C_T changed stand in for a sweep)
+    sweep = tmp_path / "sweep"
+    for i in range(3):
+        shutil.copytree(real_run, sweep / f"case{i}")
+        s = json.loads((sweep / f"case{i}" / "summary.json").read_text())
+        s["C_T"] *= 1 + 0.1 * i
+        (sweep / f"case{i}" / "summary.json").write_text(json.dumps(s))
+    out = tmp_path / "corr"
+    assert wake_main(["correlate", str(sweep), "--out", str(out)]) == 0
+    assert (out / "correlations.csv").read_text().startswith("metric,performance,runs")
+    assert (out / "correlations.png").stat().st_size > 10_000
+
+
+def test_cli_names_what_is_missing(tmp_path, real_run, capsys):
+    assert wake_main(["rings", str(tmp_path / "nowhere")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    partial = tmp_path / "partial"
+    shutil.copytree(real_run, partial)
+    (partial / "wake.nc").unlink()
+    assert wake_main(["rings", str(partial)]) == 2
+    assert "missing wake.nc" in capsys.readouterr().err
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    for name in ("summary.json", "history.nc", "wake.nc"):
+        (foreign / name).write_text("{}")
+    assert wake_main(["rings", str(foreign)]) == 2
+    assert "not a tbem run summary" in capsys.readouterr().err
+    assert wake_main(["picture", str(real_run), "--view", "upside-down"]) == 2
+    assert wake_main(["rings", str(real_run), "--step", "3"]) == 2
+    assert "has no step 3" in capsys.readouterr().err
+    with pytest.raises(RunFolderError):
+        open_run(foreign)
