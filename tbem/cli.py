@@ -1,5 +1,5 @@
-"""Command-line interface: ``tbem steady ...``, ``tbem run [CASE.toml] --out DIR`` and
-``tbem check [CASE.toml]``.
+"""Command-line interface: ``tbem steady ...``, ``tbem run [CASE.toml] --out DIR``,
+``tbem check [CASE.toml]``, ``tbem converge [CASE.toml]`` and ``tbem sweep SWEEP.toml --out DIR``.
 
 ``main(argv)`` returns the exit status and never ends in a traceback:
 
@@ -514,6 +514,166 @@ def _run_converge(args) -> int:
     return EXIT_OK
 
 
+# ---- tbem sweep ------------------------------------------------------------------------------------
+def _add_sweep(sub) -> None:
+    p = sub.add_parser(
+        "sweep",
+        help="the cases of a sweep file (a base case and axes), resumable, locally or on dask; results.nc",
+        description="Run every case of SWEEP (a TOML sweep file: a base case and axes over its keys) that has no "
+        "record in --out yet, each in a worker process (spawned, one Taichi thread each) or on a dask.distributed "
+        "cluster, and write OUT/results.nc (xarray, the axes as coordinates). Each finished case is one file, "
+        "OUT/cases/<hash>.json, so an interrupted or killed sweep resumes where it stopped. Exit 0 when every case "
+        "of the sweep is ok, 1 when some failed (they are recorded with their error).",
+    )
+    p.add_argument("sweep", type=Path, help="TOML sweep file")
+    p.add_argument("--out", type=Path, required=True,
+                   help="output folder: cases/<hash>.json, runs/<hash>/ and results.nc (created; reused to resume)")
+    p.add_argument("--workers", type=int, default=None,
+                   help=f"local worker processes (default: the cores, here {os.cpu_count()})")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on the dask.distributed scheduler at ADDRESS (tcp://HOST:PORT); its workers need tbem "
+                   "and must see --out at the same path")
+    p.add_argument("--quick", action="store_true", help="apply the sweep file's [quick] table (coarse, few cases)")
+    p.add_argument("--retry-failed", action="store_true", help="also run again the cases recorded as failed")
+    p.set_defaults(handler=_run_sweep)
+
+
+def _run_sweep(args) -> int:
+    import contextlib
+
+    from tbem.sweep import PlainProgress, RichProgress, load_sweep, run_sweep
+    from tbem.sweep.executors import connect
+
+    if args.workers is not None:
+        require_int("--workers", args.workers, minimum=1)
+        if args.scheduler is not None:
+            raise InputError(f"--workers = {args.workers} is for local worker processes: with --scheduler, the "
+                             "cluster's workers run the cases (dask worker ADDRESS --nthreads 1 --nworkers N)")
+    sweep = load_sweep(args.sweep, quick=args.quick)
+    _check_out_dir(args.out, ((), ()), True)  # a folder of an earlier run of the sweep is expected: it resumes
+    client = connect(args.scheduler, name="--scheduler") if args.scheduler is not None else None
+    print(f"tbem {__version__} sweep: {sweep.title} ({args.sweep}{', quick' if sweep.quick else ''}): "
+          f"{sweep.layout}", flush=True)
+    bar = RichProgress() if sys.stdout.isatty() else None
+    try:
+        with bar if bar is not None else contextlib.nullcontext():
+            report = run_sweep(sweep, args.out, workers=args.workers, client=client, retry_failed=args.retry_failed,
+                               progress=bar if bar is not None else PlainProgress())
+    except KeyboardInterrupt:
+        print(f"tbem: sweep interrupted; the finished cases are recorded in {args.out / 'cases'} and "
+              f"{args.out / 'results.nc'} holds them; run the same command again to resume", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    finally:
+        if client is not None:
+            client.close()
+    status = report.status
+    rows = [
+        ("cases", f"{len(sweep.points)}: {status['ok']} ok, {status['failed']} failed, {status['missing']} missing"),
+        ("this run", f"{report.ran} ran ({report.ok} ok, {report.failed} failed, {report.lost} lost), "
+                     f"{report.skipped} skipped (already recorded)"),
+        ("wall time", f"{report.wall_s:.1f} s ({report.executor})"),
+        ("results", f"{args.out / 'results.nc'} (records in {args.out / 'cases'}, run folders in {args.out / 'runs'})"),
+    ]
+    for label, items in (("failed", report.failures), ("lost", report.lost_cases)):
+        for k, (case, error) in enumerate(items[:5]):
+            rows.append((label if k == 0 else "", f"{case}: {error}"))
+        if len(items) > 5:
+            rows.append(("", f"... and {len(items) - 5} more (the error variable of results.nc)"))
+    width = max(len(label) for label, _ in rows)
+    for label, value in rows:
+        print(f"  {label:<{width}}  {value}")
+    chart = _sweep_chart(args.out / "results.nc")
+    if chart:
+        print(f"  chart      {chart[0]} (and .svg; redraw with tbem chart)")
+    if status["failed"]:
+        print("  --retry-failed runs the failed cases again")
+    if status["missing"]:
+        print("  the same command again runs the missing cases")
+    return EXIT_OK if report.complete else EXIT_FAILED
+
+
+def _sweep_chart(results: Path):
+    """The design chart beside a sweep's results.nc when its axes are St and one more (else None)."""
+    import xarray as xr
+
+    from tbem.charts import chart_axes, design_chart
+
+    if not results.is_file():
+        return None
+    with xr.open_dataset(results, engine="h5netcdf") as ds:
+        ds = ds.load()
+    try:
+        chart_axes(ds)
+    except ValueError:
+        return None
+    if not np.any(ds["status"].values == "ok"):
+        return None
+    return design_chart(ds, results.with_suffix(".png"))
+
+
+# ---- tbem chart, tbem plot -------------------------------------------------------------------------
+def _add_chart(sub) -> None:
+    p = sub.add_parser("chart", help="redraw a sweep's design chart (C_T against x, St and eta lines) from results.nc",
+                       description="The paper's chart form (Figs 3-8) from a sweep's results.nc: C_T on the swept "
+                       "area against the sweep's other axis, thick lines of constant St, thin iso-eta lines "
+                       "(contoured over the (St, x) plane), crosses where a case failed, rings where it is not "
+                       "periodic. Writes FIG.png and FIG.svg.")
+    p.add_argument("results", type=Path, help="results.nc of a tbem sweep (axes: heave.strouhal and one more)")
+    p.add_argument("--out", type=Path, default=None, help="figure (default: beside RESULTS, .png and .svg)")
+    p.add_argument("--title", default=None, help="chart title (default: the sweep's title)")
+    p.set_defaults(handler=_run_chart)
+
+
+def _run_chart(args) -> int:
+    import xarray as xr
+
+    from tbem.charts import design_chart
+
+    if not args.results.is_file():
+        raise InputError(f"RESULTS = {str(args.results)!r} is not a file: give the results.nc of a tbem sweep")
+    try:
+        with xr.open_dataset(args.results, engine="h5netcdf") as ds:
+            ds = ds.load()
+    except (OSError, ValueError) as exc:
+        raise InputError(f"RESULTS = {str(args.results)!r} is not a readable NetCDF file: {exc}") from None
+    if "C_T" not in ds or "eta" not in ds:
+        raise InputError(f"RESULTS = {str(args.results)!r} has no C_T and eta: not the results.nc of a tbem sweep")
+    try:
+        paths = design_chart(ds, args.out or args.results.with_suffix(".png"), title=args.title)
+    except ValueError as exc:
+        raise InputError(f"RESULTS = {str(args.results)!r}: {exc}") from None
+    print(f"wrote {paths[0]} and {paths[1]}")
+    return EXIT_OK
+
+
+def _add_plot(sub) -> None:
+    p = sub.add_parser("plot", help="the time histories of one run (h, theta, alpha, T, P_in and its parts, d)",
+                       description="h, theta, alpha, thrust, input power (heave and pitch parts) and the "
+                       "hydrodynamic centre d(t) (F_y ~ 0 spikes masked) of a run folder on shared time axes; the "
+                       "period the summary averages is shaded.")
+    p.add_argument("run", type=Path, help="run folder (tbem run --out)")
+    p.add_argument("--out", type=Path, default=None, help="figure (default RUN/history.png; .svg by suffix)")
+    p.set_defaults(handler=_run_plot)
+
+
+def _run_plot(args) -> int:
+    import xarray as xr
+
+    from tbem.plots import plot_history
+
+    history = args.run / "history.nc"
+    if not history.is_file():
+        raise InputError(f"RUN = {str(args.run)!r} has no history.nc: give a folder written by tbem run --out")
+    try:
+        with xr.open_dataset(history, engine="h5netcdf") as ds:
+            ds = ds.load()
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{history} is not a readable NetCDF file: {exc}") from None
+    out = plot_history(ds, args.out or args.run / "history.png")
+    print(f"wrote {out}")
+    return EXIT_OK
+
+
 # ---- entry point -----------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (subcommands registered here)."""
@@ -524,6 +684,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_run(sub)
     _add_check(sub)
     _add_converge(sub)
+    _add_sweep(sub)
+    _add_chart(sub)
+    _add_plot(sub)
     return parser
 
 

@@ -16,15 +16,23 @@ LAYERS = {
         "tbem.kernels.core", "tbem.kernels.panels", "tbem.kernels.elements", "tbem.kernels.backend",
         "tbem.io.atomic", "tbem.wake", "tbem.symmetry"],
     1: ["tbem.kernels.influence", "tbem.kernels.reference", "tbem.kinematics", "tbem.heave", "tbem.resources",
-        "tbem.geometry.airfoils", "tbem.geometry.mesh", "tbem.io.vtk", "tbem.kernels.tree"],
+        "tbem.geometry.airfoils", "tbem.geometry.mesh", "tbem.io.vtk", "tbem.kernels.tree", "tbem.charts",
+        "tbem.plots"],
     2: ["tbem.kernels", "tbem.kernels.treecode", "tbem.kernels.treecode_reference", "tbem.geometry.primitives", "tbem.geometry.wing", "tbem.structure",
         "tbem.surface_gradient", "tbem.morino", "tbem.records", "tbem.io.wake_output"],
     3: ["tbem.pitch_laws", "tbem.forces", "tbem.wake_evaluation"],
     4: ["tbem.config", "tbem.steady", "tbem.unsteady"],
     5: ["tbem.results", "tbem.field"],
     6: ["tbem.io.run_output", "tbem.convergence"],
-    7: ["tbem.cli", "tbem"],
-    8: ["tbem.__main__"],
+    # the sweep layer: records and progress; the sweep file and the worker; the Dataset and the
+    # executors; the driver; its public namespace
+    7: ["tbem.sweep.records", "tbem.sweep.progress"],
+    8: ["tbem.sweep.spec", "tbem.sweep.worker"],
+    9: ["tbem.sweep.dataset", "tbem.sweep.executors"],
+    10: ["tbem.sweep.driver"],
+    11: ["tbem.sweep"],
+    12: ["tbem.cli", "tbem"],
+    13: ["tbem.__main__"],
 }
 LAYER = {name: level for level, names in LAYERS.items() for name in names}
 EMPTY_PACKAGES = {"tbem.geometry", "tbem.io"}  # namespaces only, no code

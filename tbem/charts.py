@@ -1,0 +1,153 @@
+"""Design charts in the paper's form (Figs 3-8): C_T against a pitch parameter, thick lines of
+constant Strouhal number, thin lines of constant efficiency.
+
+The chart is drawn from a sweep's results (an xarray Dataset with a Strouhal axis and one other
+axis, e.g. K/rho or A_max):
+
+* thick lines: C_T(x) at each St, labelled at their right end;
+* thin iso-eta lines: eta is contoured over the sweep's own parameter plane (St, x), whose
+  triangles are then drawn in the (x, C_T) plane (``matplotlib.tri``: the triangulation is taken
+  from (St, x), never from (x, C_T), so a folded map cannot make wrong triangles; see
+  ../shared/PLATFORM.md), labelled with their eta;
+* marks: a red cross where a case failed (at the x of the case, on the lower axis), an open
+  circle where a case is not periodic (period-to-period thrust change above 1%).
+
+PNG and SVG are written side by side, atomically.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from tbem.io.atomic import atomic_path
+
+#: Names a Strouhal axis may carry (its coordinate name, or the case key in its attributes).
+STROUHAL_KEYS = ("heave.strouhal", "strouhal", "St")
+#: Axis labels of known case keys.
+AXIS_LABELS = {"pitch.stiffness_over_density": "K/ρ [m⁵/(s² rad)]", "pitch.a_max_deg": "A_max [deg]",
+               "pitch.amplitude_deg": "θ0 [deg]", "pitch.stiffness": "K [N m/rad]"}
+#: Periodicity error above which a point is marked as not periodic.
+PERIODIC_TOLERANCE = 0.01
+
+
+def _key(ds, dim: str) -> str:
+    coord = ds[dim] if dim in ds.coords else None
+    return str(coord.attrs.get("key", dim)) if coord is not None else dim
+
+
+def chart_axes(ds) -> tuple[str, str]:
+    """(Strouhal dimension, x dimension) of a two-axis results Dataset."""
+    dims = [d for d in ds["C_T"].dims]
+    if len(dims) != 2:
+        raise ValueError(f"a design chart needs results over two axes (St and one more); C_T has dims {dims}")
+    st = [d for d in dims if _key(ds, d) in STROUHAL_KEYS or d in STROUHAL_KEYS]
+    if len(st) != 1:
+        raise ValueError(f"a design chart needs one Strouhal axis (case key 'heave.strouhal'); axes are "
+                         f"{[_key(ds, d) for d in dims]}")
+    x = [d for d in dims if d != st[0]][0]
+    return st[0], x
+
+
+def _iso_eta_setup(st, x, ct, eta, eta_levels=None):
+    """(triangulation at (x, C_T), eta at its nodes, levels): the triangles are those of the
+    sweep's (St, x) plane (scaled to unit ranges, so they are well shaped), so a folded map into
+    (x, C_T) cannot connect the wrong neighbours."""
+    import matplotlib.tri as mtri
+
+    S, X = np.meshgrid(st, x, indexing="ij")
+    good = np.isfinite(ct) & np.isfinite(eta)
+    if good.sum() < 3 or len(st) < 2 or len(x) < 2:
+        return None, None, []
+    plane = mtri.Triangulation(X[good] / np.ptp(x), S[good] / np.ptp(st))
+    mapped = mtri.Triangulation(X[good], ct[good], triangles=plane.triangles)
+    lo, hi = float(np.min(eta[good])), float(np.max(eta[good]))
+    if eta_levels is None:  # a round step giving 3-8 lines over the data's range
+        step = next((d for d in (0.01, 0.02, 0.05, 0.1) if (hi - lo) / d <= 8), 0.1)
+        eta_levels = np.arange(np.ceil(lo / step) * step, hi, step)
+    return mapped, eta[good], sorted(float(v) for v in eta_levels if lo < v < hi)
+
+
+def iso_eta_lines(st, x, ct, eta, levels=None) -> list[tuple[float, np.ndarray]]:
+    """The chart's thin lines: for each eta level, the (x, C_T) vertices of its contour (see
+    :func:`_iso_eta_setup`; ``st`` (n_St,), ``x`` (n_x,), ``ct`` and ``eta`` (n_St, n_x))."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    mapped, values, levels = _iso_eta_setup(np.asarray(st, float), np.asarray(x, float), np.asarray(ct, float),
+                                            np.asarray(eta, float), levels)
+    if not levels:
+        return []
+    fig, ax = plt.subplots()
+    try:
+        cs = ax.tricontour(mapped, values, levels=levels)
+        return [(lv, path.vertices.copy()) for lv, path in zip(cs.levels, cs.get_paths()) if len(path.vertices)]
+    finally:
+        plt.close(fig)
+
+
+def design_chart(ds, out, *, title: str | None = None, eta_levels=None) -> list[Path]:
+    """Draw the chart of a results Dataset to ``out`` (.png) and the same name .svg.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        Sweep results with C_T, eta, status (and periodicity_error) over (St, x).
+    out : path
+        The PNG path; the SVG goes beside it.
+    title : str, optional
+        Chart title (default: the dataset's ``title`` attribute).
+    eta_levels : sequence of float, optional
+        Iso-eta levels (default: a round step, 0.01 to 0.1, giving 3-8 lines in the data's range).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    st_dim, x_dim = chart_axes(ds)
+    ct = ds["C_T"].transpose(st_dim, x_dim).values.astype(float)
+    eta = ds["eta"].transpose(st_dim, x_dim).values.astype(float)
+    st = np.asarray(ds[st_dim].values, dtype=float)
+    x = np.asarray(ds[x_dim].values, dtype=float)
+    status = ds["status"].transpose(st_dim, x_dim).values if "status" in ds else np.full(ct.shape, "ok")
+    periodic = (ds["periodicity_error"].transpose(st_dim, x_dim).values.astype(float)
+                if "periodicity_error" in ds else np.zeros(ct.shape))
+    fig, ax = plt.subplots(figsize=(8, 6), constrained_layout=True)
+    for i, s in enumerate(st):
+        ok = np.isfinite(ct[i])
+        if ok.sum() >= 1:
+            ax.plot(x[ok], ct[i, ok], "-", color="black", lw=2.4)
+            ax.annotate(f"St = {s:g}", (x[ok][-1], ct[i, ok][-1]), xytext=(4, 0), textcoords="offset points",
+                        fontsize=8, va="center")
+    S, X = np.meshgrid(st, x, indexing="ij")
+    mapped, values, levels = _iso_eta_setup(st, x, ct, eta, eta_levels)
+    if levels:
+        cs = ax.tricontour(mapped, values, levels=levels, colors="0.35", linewidths=0.8)
+        ax.clabel(cs, fmt=lambda v: f"η = {v:.2f}", fontsize=7)
+    failed = status != "ok"
+    if failed.any():
+        ax.plot(X[failed], np.full(failed.sum(), ax.get_ylim()[0]), "x", color="red", ms=8, mew=2,
+                label=f"failed ({int(failed.sum())})", clip_on=False)
+    aperiodic = (~failed) & np.isfinite(periodic) & (periodic > PERIODIC_TOLERANCE)
+    if aperiodic.any():
+        ax.plot(X[aperiodic], ct[aperiodic], "o", mfc="none", mec="tab:orange", ms=9,
+                label=f"not periodic (> {100 * PERIODIC_TOLERANCE:g}% change)")
+    ax.set_xlim(x.min(), x.max() + 0.12 * np.ptp(x))  # room for the St labels
+    ax.set_xlabel(AXIS_LABELS.get(_key(ds, x_dim), _key(ds, x_dim)))
+    ax.set_ylabel("C_T on the swept area s·2h0")
+    ax.grid(alpha=0.3)
+    if failed.any() or aperiodic.any():
+        ax.legend(fontsize=8, loc="best")
+    ax.set_title(title or ds.attrs.get("title", ""), fontsize=10)
+    out = Path(out)
+    paths = []
+    for path in (out.with_suffix(".png"), out.with_suffix(".svg")):
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=120, format=path.suffix.lstrip("."))
+        paths.append(path)
+    plt.close(fig)
+    return paths

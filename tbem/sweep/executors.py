@@ -1,0 +1,124 @@
+"""Where a sweep's cases run: local spawned worker processes, or a dask.distributed cluster.
+
+Both executors run :func:`tbem.sweep.worker.run_point` on each task and yield, in the order the
+cases finish, ``(task, record, None)`` for a case that ran (ok or failed: the worker wrote its
+record) or ``(task, None, reason)`` for a case whose worker was lost (killed, out of memory,
+crashed); a lost case has no record and the next sweep run runs it again.
+
+* :func:`run_local`: ``workers`` processes of the multiprocessing *spawn* context (never fork a
+  process that may hold a Taichi runtime), one Taichi thread each, reused from case to case. No
+  more cases are handed out than there are workers, so the cases in flight are exactly the ones
+  running. When a worker dies, the pool is broken and the cases in flight are lost: each is
+  given one more try in a fresh pool (the other worker's case died only because the pool did).
+* :func:`run_dask`: every task is submitted to a dask.distributed ``Client`` at once (``pure=False``:
+  each is run, never taken from a cache); the scheduler spreads them over its workers and
+  re-runs the task of a worker that died (``distributed.scheduler.allowed-failures`` times).
+"""
+
+from __future__ import annotations
+
+import collections
+import os
+import uuid
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+import multiprocessing
+
+from tbem.sweep.worker import init_worker, run_point
+from tbem.validation import InputError, require_int
+
+#: Tries of a case whose local worker process died (the second death leaves it lost).
+LOCAL_TRIES = 2
+
+
+def _stop(pool: ProcessPoolExecutor) -> None:
+    """Stop a pool now: cancel what has not started and kill the workers (their cases are lost)."""
+    processes = list(getattr(pool, "_processes", {}).values())  # concurrent.futures has no public kill
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.kill()
+    for process in processes:
+        process.join(5)
+
+
+def run_local(tasks, workers: int):
+    """Run ``tasks`` on ``workers`` local worker processes; yield ``(task, record, lost_reason)``."""
+    workers = require_int("workers", workers, minimum=1)
+    context = multiprocessing.get_context("spawn")
+    pending = collections.deque(tasks)
+    tries = collections.Counter()
+    in_flight: dict = {}
+    pool = None
+    try:
+        while pending or in_flight:
+            if pool is None:
+                pool = ProcessPoolExecutor(max_workers=min(workers, len(pending) + len(in_flight)),
+                                           mp_context=context, initializer=init_worker, initargs=(os.getpid(),))
+            while pending and len(in_flight) < workers:
+                task = pending.popleft()
+                tries[task["hash"]] += 1
+                in_flight[pool.submit(run_point, task)] = task
+            done, _ = wait(in_flight, return_when=FIRST_COMPLETED)
+            broken = False
+            for future in done:
+                task = in_flight.pop(future)
+                try:
+                    yield task, future.result(), None
+                except BrokenProcessPool:
+                    broken = True
+                    in_flight[future] = task  # handled with the others in flight below
+                except Exception as exc:  # the worker could not even report (e.g. its record write failed)
+                    yield task, None, f"{type(exc).__name__}: {exc}"
+            if broken:
+                # A worker died: the pool kills the others, so every case in flight is lost with it.
+                lost = list(in_flight.values())
+                in_flight.clear()
+                _stop(pool)
+                pool = None
+                for task in reversed(lost):
+                    if tries[task["hash"]] < LOCAL_TRIES:
+                        pending.appendleft(task)
+                    else:
+                        yield task, None, (f"its worker process died {LOCAL_TRIES} times while running it (killed, "
+                                           "out of memory, or a crash)")
+        if pool is not None:  # all done: let the idle workers exit on their own
+            pool.shutdown(wait=True)
+            pool = None
+    finally:
+        if pool is not None:
+            _stop(pool)
+
+
+def connect(address: str, *, name: str = "scheduler", timeout: float = 10.0):
+    """A ``distributed.Client`` of the scheduler at ``address``; InputError naming ``name`` if
+    dask.distributed is not installed or the scheduler cannot be reached."""
+    if not isinstance(address, str) or not address.strip():
+        raise InputError(f"{name} = {address!r} is invalid: give the scheduler's address, e.g. tcp://HOST:8786")
+    try:
+        from distributed import Client
+    except ImportError:
+        raise InputError(f"{name} = {address!r} needs dask.distributed: pip install 'tbem[distributed]'") from None
+    try:
+        return Client(address, timeout=timeout)
+    except (OSError, ValueError, TypeError) as exc:
+        raise InputError(f"{name} = {address!r}: no dask scheduler could be reached there ({type(exc).__name__}: "
+                         f"{exc})") from None
+
+
+def run_dask(tasks, client):
+    """Run ``tasks`` on the workers of a dask.distributed ``client``; yield ``(task, record, lost_reason)``."""
+    from distributed import as_completed
+
+    run = uuid.uuid4().hex[:8]
+    futures = {client.submit(run_point, task, pure=False, key=f"tbem-sweep-{task['hash']}-{run}"): task
+               for task in tasks}
+    try:
+        for future in as_completed(futures):
+            task = futures[future]
+            try:
+                yield task, future.result(), None
+            except Exception as exc:  # KilledWorker (it died on allowed-failures workers), a lost connection, ...
+                yield task, None, f"{type(exc).__name__}: {exc}"
+    finally:
+        client.cancel(list(futures))

@@ -1,0 +1,82 @@
+"""Design charts (tbem chart) and run histories (tbem plot): geometry of the iso-eta mapping and the
+front door."""
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from tbem.charts import chart_axes, design_chart, iso_eta_lines
+from tbem.cli import main
+
+
+def synthetic(st=(0.2, 0.3, 0.4, 0.5), x=(1.0, 2.0, 4.0, 8.0, 16.0)):
+    """eta linear in St (iso-eta lines are lines St = const) and C_T linear in St and x: linear on
+    every triangle edge, so the mapped line is exactly C_T(St*, x) = 2 St* + 0.05 x."""
+    st, x = np.asarray(st), np.asarray(x)
+    S, X = np.meshgrid(st, x, indexing="ij")
+    eta = 0.9 - 0.5 * S
+    ct = 2.0 * S + 0.05 * X
+    return st, x, ct, eta
+
+
+def test_iso_eta_lines_lie_on_the_constant_st_curve_they_stand_for():
+    st, x, ct, eta = synthetic()
+    lines = iso_eta_lines(st, x, ct, eta, levels=[0.73, 0.68])
+    assert [lv for lv, _ in lines] == [0.68, 0.73]  # sorted
+    for level, xy in lines:
+        st_star = (0.9 - level) / 0.5  # 0.34, 0.44
+        expected = 2.0 * st_star + 0.05 * xy[:, 0]
+        np.testing.assert_allclose(xy[:, 1], expected, rtol=1e-10)
+        assert xy[:, 0].min() == pytest.approx(1.0) and xy[:, 0].max() == pytest.approx(16.0)
+
+
+def _dataset(st, x, ct, eta):
+    status = np.full(ct.shape, "ok", dtype=object)
+    status[-1, 0] = "failed"
+    ct = ct.copy()
+    ct[-1, 0] = np.nan
+    per = np.zeros(ct.shape)
+    per[0, -1] = 0.05
+    return xr.Dataset({"C_T": (("heave__strouhal", "pitch__k"), ct), "eta": (("heave__strouhal", "pitch__k"), eta),
+                       "status": (("heave__strouhal", "pitch__k"), status.astype(str)),
+                       "periodicity_error": (("heave__strouhal", "pitch__k"), per)},
+                      coords={"heave__strouhal": ("heave__strouhal", st, {"key": "heave.strouhal"}),
+                              "pitch__k": ("pitch__k", x, {"key": "pitch.stiffness_over_density"})},
+                      attrs={"title": "synthetic"})
+
+
+def test_chart_writes_png_and_svg_and_marks_failed_and_aperiodic_points(tmp_path):
+    ds = _dataset(*synthetic())
+    assert chart_axes(ds) == ("heave__strouhal", "pitch__k")
+    paths = design_chart(ds, tmp_path / "chart.png")
+    assert [p.suffix for p in paths] == [".png", ".svg"]
+    svg = paths[1].read_text()
+    assert "failed (1)" in svg and "not periodic" in svg and "St = 0.5" in svg and "η = " in svg
+
+
+def test_chart_needs_a_strouhal_axis_and_one_more(tmp_path):
+    ds = _dataset(*synthetic()).rename({"heave__strouhal": "wing__span"})
+    ds["wing__span"].attrs["key"] = "wing.span"
+    with pytest.raises(ValueError, match="Strouhal"):
+        chart_axes(ds)
+    path = tmp_path / "bad.nc"
+    ds.to_netcdf(path, engine="h5netcdf")
+    assert main(["chart", str(path)]) == 2
+    assert main(["chart", str(tmp_path / "missing.nc")]) == 2
+
+
+def test_cli_chart_redraws_from_results_nc(tmp_path, capsys):
+    path = tmp_path / "results.nc"
+    _dataset(*synthetic()).to_netcdf(path, engine="h5netcdf")
+    assert main(["chart", str(path), "--out", str(tmp_path / "fig.png")]) == 0
+    assert (tmp_path / "fig.png").stat().st_size > 10_000 and (tmp_path / "fig.svg").is_file()
+
+
+def test_cli_plot_draws_the_histories_of_a_run(tmp_path):
+    case = tmp_path / "tiny.toml"
+    case.write_text("[numerics]\nchordwise = 6\nspanwise = 4\nsteps_per_period = 16\nperiods = 2\nwake = \"prescribed\"\n")
+    out = tmp_path / "run"
+    assert main(["run", str(case), "--out", str(out), "--quiet", "--vtk-every", "0"]) == 0
+    assert main(["plot", str(out)]) == 0
+    assert (out / "history.png").stat().st_size > 20_000
+    assert main(["plot", str(tmp_path / "nowhere")]) == 2

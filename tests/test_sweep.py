@@ -1,0 +1,353 @@
+"""Sweeps (tbem.sweep, `tbem sweep`): strict sweep files, one atomic record per case named by the
+case's hash, resume after a real SIGKILL, failures recorded, and the same results from local
+worker processes and a dask LocalCluster.
+
+Every case is tiny (N_c 6, N_s 4, 16 steps a period, 2 periods, prescribed wake: about a second
+each); the failing case is a real one: the passive law's explicit coupling on the light aluminium
+wing diverges at step 2-3 (added inertia about 9 x the structural one, docs/method.md §7).
+"""
+
+import hashlib
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from tbem import __version__
+from tbem.cli import main
+from tbem.config import Case
+from tbem.sweep import case_hash, load_sweep, read_record, record_path, run_path, run_sweep, sweep_dataset
+from tbem.sweep.records import LOCK_NAME
+from tbem.sweep.worker import run_point
+from tbem.validation import InputError
+
+TINY = {"chordwise": 6, "spanwise": 4, "steps_per_period": 16, "periods": 2, "wake": "prescribed"}
+TINY_TOML = "[base.numerics]\nchordwise = 6\nspanwise = 4\nsteps_per_period = 16\nperiods = 2\nwake = \"prescribed\"\n"
+#: Two Strouhal numbers by two couplings of the passive law: the explicit ones diverge.
+PASSIVE = ('title = "tiny passive"\n' + TINY_TOML
+           + "[base.pitch]\nlaw = \"passive\"\nstiffness_over_density = 4.0\n"
+           + "[axes]\nheave.strouhal = [0.2, 0.3]\n\"pitch.coupling\" = [\"strong\", \"explicit\"]\n")
+FIGURES = ("C_T", "C_P", "eta", "eta_hydro", "eta_heave", "C_T_chord", "theta_amplitude_deg", "max_abs_alpha_deg",
+           "periodicity_error")
+
+
+def _write(folder, text, name="sweep.toml"):
+    path = folder / name
+    path.write_text(text)
+    return path
+
+
+def _records(out):
+    """{hash: record} of every file in OUT/cases (each must be valid JSON, named by its hash)."""
+    found = {}
+    for path in sorted((out / "cases").iterdir()):
+        record = json.loads(path.read_text())
+        assert path.name == f"{record['hash']}.json", path
+        found[record["hash"]] = record
+    return found
+
+
+def _mtimes(out):
+    return {p.name: p.stat().st_mtime_ns for p in (out / "cases").iterdir()}
+
+
+# ---- the sweep file ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("text, expected", [
+    (TINY_TOML + "[axes]\n\"heave.strouhl\" = [0.2]\n",
+     "axis 'heave.strouhl': unknown key 'strouhl' in [heave]: allowed keys are"),
+    (TINY_TOML + "[axes]\nheav.strouhal = [0.2]\n", "axis 'heav.strouhal': unknown case section 'heav'"),
+    (TINY_TOML + "[axes]\nheave.strouhal = []\n", "axis 'heave.strouhal' is empty"),
+    (TINY_TOML + "[axes]\nheave.strouhal = 0.2\n", "axis 'heave.strouhal' = 0.2 is invalid: expected a list"),
+    (TINY_TOML + "[axes]\nheave.strouhal = [0.2, 7.0]\n",
+     "axis 'heave.strouhal': heave.strouhal = 7.0 is invalid: allowed range is (0, 5] [-]"),
+    (TINY_TOML + "[axes]\n\"numerics.chordwise\" = [6, 3]\n",
+     "axis 'numerics.chordwise': numerics.chordwise = 3 is invalid: allowed range is [4, inf) (integer)"),
+    (TINY_TOML + "[axes]\nheave.strouhal = [0.2, 0.2]\n", "axis 'heave.strouhal' has the value 0.2 twice"),
+    ("titel = \"x\"\n" + TINY_TOML + "[axes]\nheave.strouhal = [0.2]\n",
+     "unknown key(s) ['titel'] in the sweep file: allowed keys are ['axes', 'base', 'mode', 'quick', 'title']"),
+    ("mode = \"list\"\n" + TINY_TOML + "[axes]\nheave.strouhal = [0.2, 0.3]\n\"numerics.periods\" = [2]\n",
+     "mode = 'list' zips the axes into cases, so they must have equal lengths: 'heave.strouhal' has 2, "
+     "'numerics.periods' has 1"),
+    ("mode = \"zip\"\n" + TINY_TOML + "[axes]\nheave.strouhal = [0.2]\n", "mode = 'zip' is unknown"),
+    (TINY_TOML + "[axes]\nheave.strouhal = [0.2]\n[quick.axes]\n\"heave.amplitude\" = [1.0]\n",
+     "[quick.axes]: 'heave.amplitude' is not an axis of the sweep"),
+    ("base = \"missing.toml\"\n[axes]\nheave.strouhal = [0.2]\n", "missing.toml' does not exist"),
+])
+def test_a_bad_sweep_file_is_a_named_error(tmp_path, text, expected):
+    with pytest.raises(InputError) as info:
+        load_sweep(_write(tmp_path, text))
+    assert expected in str(info.value)
+
+
+def test_base_file_overrides_axes_and_quick(tmp_path):
+    """base names a case file relative to the sweep file, [base] sections override it, the axes
+    override both, and --quick swaps in its numerics and axis values."""
+    (tmp_path / "cases").mkdir()
+    (tmp_path / "cases" / "apc.toml").write_text("[pitch]\nlaw = \"active\"\na_max_deg = 7.0\n[numerics]\n"
+                                                 "chordwise = 20\nspanwise = 30\n")
+    path = _write(tmp_path, "[base]\nfile = \"cases/apc.toml\"\n[base.numerics]\nchordwise = 12\n"
+                  "[axes]\npitch.a_max_deg = [4, 8, 12]\n\"heave.strouhal\" = [0.2, 0.3]\n"
+                  "[quick]\nnumerics = { chordwise = 6 }\naxes = { \"pitch.a_max_deg\" = [8] }\n")
+    sweep = load_sweep(path)
+    assert sweep.shape == (3, 2) and sweep.title == "sweep"
+    first = sweep.points[0].case
+    assert (first.pitch.law, first.pitch.a_max_deg, first.heave.strouhal) == ("active", 4, 0.2)
+    assert (first.numerics.chordwise, first.numerics.spanwise) == (12, 30)
+    assert [p.values for p in sweep.points[:2]] == [{"pitch.a_max_deg": 4, "heave.strouhal": 0.2},
+                                                   {"pitch.a_max_deg": 4, "heave.strouhal": 0.3}]
+    quick = load_sweep(path, quick=True)
+    assert quick.shape == (1, 2) and quick.quick
+    assert {p.case.numerics.chordwise for p in quick.points} == {6}
+    assert {p.case.pitch.a_max_deg for p in quick.points} == {8}
+
+
+def test_case_hash_is_the_sha256_of_the_canonical_case():
+    """Numbers hash as floats (4 and 4.0 are one case to the solver); the numerics are part of it."""
+    a = Case.from_dict({"pitch": {"law": "passive", "stiffness_over_density": 4}, "numerics": TINY})
+    b = Case.from_dict({"pitch": {"law": "passive", "stiffness_over_density": 4.0}, "numerics": TINY})
+    c = Case.from_dict({"pitch": {"law": "passive", "stiffness_over_density": 4.0},
+                        "numerics": {**TINY, "chordwise": 8}})
+
+    def floats(x):
+        if isinstance(x, dict):
+            return {k: floats(v) for k, v in x.items()}
+        return float(x) if isinstance(x, (int, float)) and not isinstance(x, bool) else x
+
+    text = json.dumps(floats(b.to_dict()), sort_keys=True, separators=(",", ":"))
+    assert case_hash(a) == case_hash(b) == hashlib.sha256(text.encode()).hexdigest()[:16]
+    assert case_hash(c) != case_hash(b)
+
+
+def test_list_mode_dataset_before_any_run(tmp_path):
+    """List mode: one "case" dimension with the axes as coordinates along it; cases without a
+    record are "missing" with NaN figures."""
+    path = _write(tmp_path, "mode = \"list\"\n" + TINY_TOML
+                  + "[axes]\nheave.strouhal = [0.2, 0.3, 0.3]\n\"numerics.periods\" = [2, 2, 3]\n")
+    sweep = load_sweep(path)
+    ds = sweep_dataset(sweep, tmp_path / "out")
+    assert ds.C_T.dims == ("case",) and ds.sizes["case"] == 3
+    assert list(ds.heave__strouhal.values) == [0.2, 0.3, 0.3] and list(ds.numerics__periods.values) == [2, 2, 3]
+    assert ds.heave__strouhal.attrs["key"] == "heave.strouhal"
+    assert list(ds.status.values) == ["missing"] * 3 and np.all(np.isnan(ds.C_T.values))
+    assert list(ds.hash.values) == [p.hash for p in sweep.points]
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["--workers", "0"], "tbem: error: --workers = 0 is invalid: allowed range is [1, inf) (integer)"),
+    (["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "tbem: error: --workers = 2 is for local worker"),
+    (["--quick"], "tbem: error: quick (--quick): the sweep file has no [quick] table"),
+])
+def test_cli_bad_input_exits_2_before_anything_runs(tmp_path, capsys, args, expected):
+    path = _write(tmp_path, TINY_TOML + "[axes]\nheave.strouhal = [0.2]\n")
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out), *args]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and expected in err
+    assert not out.exists()
+
+
+def test_cli_bad_axis_value_exits_2(tmp_path, capsys):
+    path = _write(tmp_path, TINY_TOML + "[axes]\n\"pitch.amplitude_deg\" = [10, \"big\"]\n")
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert "axis 'pitch.amplitude_deg' = [10, 'big'] mixes numbers and strings" in capsys.readouterr().err
+
+
+def test_a_folder_that_another_sweep_holds_is_refused(tmp_path, capsys):
+    """One sweep run at a time per folder: the second gets exit 2, and the holder's lock is left alone."""
+    fcntl = pytest.importorskip("fcntl")
+    path = _write(tmp_path, TINY_TOML + "[axes]\nheave.strouhal = [0.2]\n")
+    out = tmp_path / "out"
+    out.mkdir()
+    with open(out / LOCK_NAME, "a+") as held:
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        held.write(json.dumps({"token": "theirs", "pid": 12345, "host": "elsewhere"}))
+        held.flush()
+        assert main(["sweep", str(path), "--out", str(out)]) == 2
+    assert "is in use by another tbem sweep (pid 12345 on elsewhere)" in capsys.readouterr().err
+    assert json.loads((out / LOCK_NAME).read_text())["token"] == "theirs"
+    assert not any((out / "cases").iterdir())
+
+
+# ---- the worker, in process -------------------------------------------------------------------------
+def _task(out, case, token="t0"):
+    out.mkdir(parents=True, exist_ok=True)
+    return {"hash": case_hash(case), "case": case.to_dict(), "axes": {"pitch.coupling": case.pitch.coupling},
+            "out": str(out), "token": token}
+
+
+def test_worker_records_a_diverged_case_as_failed(tmp_path):
+    out = tmp_path / "out"
+    case = Case.from_dict({"pitch": {"law": "passive", "stiffness_over_density": 4.0, "coupling": "explicit"},
+                           "numerics": TINY})
+    task = _task(out, case)
+    (out / LOCK_NAME).write_text(json.dumps({"token": "t0"}))
+    record = run_point(task)
+    assert record["status"] == "failed" and record["error"].startswith("SimulationDiverged: step ")
+    assert 'coupling = "strong"' in record["error"]
+    assert read_record(out, task["hash"]) == record
+    assert record["case"] == case.to_dict() and record["tbem_version"] == __version__
+    assert all(record["figures"][f] is None for f in FIGURES)
+    assert not run_path(out, task["hash"]).exists() and not any((out / "tmp").iterdir())
+
+
+def test_worker_of_a_sweep_run_that_lost_its_folder_writes_nothing(tmp_path):
+    """A case that outlives its sweep run (another run now holds OUT) must not write."""
+    out = tmp_path / "out"
+    case = Case.from_dict({"numerics": TINY})
+    task = _task(out, case, token="old")
+    (out / LOCK_NAME).write_text(json.dumps({"token": "new"}))
+    record = run_point(task)
+    assert record["status"] == "ok" and record["written"] is False
+    assert not record_path(out, task["hash"]).exists() and not run_path(out, task["hash"]).exists()
+
+
+# ---- a real sweep: dataset, failures, resume, retry -------------------------------------------------
+@pytest.fixture(scope="module")
+def passive_sweep(tmp_path_factory):
+    """The PASSIVE sweep run once on 2 local worker processes: (sweep file, OUT, report)."""
+    folder = tmp_path_factory.mktemp("passive")
+    path = _write(folder, PASSIVE)
+    report = run_sweep(path, folder / "out", workers=2)
+    return path, folder / "out", report
+
+
+def _copy(passive_sweep, tmp_path):
+    path, out, _ = passive_sweep
+    shutil.copytree(out, tmp_path / "out")
+    return path, tmp_path / "out"
+
+
+def test_dataset_has_the_axes_as_coordinates_and_the_records_values(passive_sweep):
+    path, out, report = passive_sweep
+    assert (report.ran, report.ok, report.failed, report.lost, report.skipped) == (4, 2, 2, 0, 0)
+    assert report.status == {"ok": 2, "failed": 2, "missing": 0} and not report.complete
+    ds = xr.open_dataset(out / "results.nc", engine="h5netcdf")
+    assert ds.C_T.dims == ("heave__strouhal", "pitch__coupling")
+    assert list(ds.heave__strouhal.values) == [0.2, 0.3]
+    assert list(ds.pitch__coupling.values) == ["strong", "explicit"]
+    assert ds.heave__strouhal.attrs["key"] == "heave.strouhal" and ds.heave__strouhal.attrs["units"] == "1"
+    assert ds.C_T.attrs["units"] == "1" and "swept area" in ds.C_T.attrs["long_name"]
+    assert ds.theta_amplitude_deg.attrs["units"] == "deg" and ds.wall_s.attrs["units"] == "s"
+    assert ds.attrs["sweep_text"] == path.read_text() and ds.attrs["tbem_version"] == __version__
+    sweep = load_sweep(path)
+    for point in sweep.points:
+        at = ds.sel(heave__strouhal=point.values["heave.strouhal"], pitch__coupling=point.values["pitch.coupling"])
+        record = read_record(out, point.hash)
+        assert str(at.hash.values) == point.hash and record["case"] == point.case.to_dict()
+        assert record["axes"] == point.values and str(at.status.values) == record["status"]
+        assert float(at.wall_s) == record["wall_s"] and str(at.tbem_version.values) == __version__
+        if point.values["pitch.coupling"] == "explicit":  # diverged: recorded with its error, no run folder
+            assert record["status"] == "failed" and "SimulationDiverged" in str(at.error.values)
+            assert all(np.isnan(float(at[f])) for f in FIGURES)
+            assert not run_path(out, point.hash).exists()
+        else:
+            assert record["status"] == "ok" and str(at.error.values) == ""
+            summary = json.loads((run_path(out, point.hash) / "summary.json").read_text())
+            assert (run_path(out, point.hash) / "history.nc").is_file()
+            assert (run_path(out, point.hash) / "wake.nc").is_file()
+            assert summary["case"] == point.case.to_dict()
+            for f in FIGURES:
+                assert float(at[f]) == record["figures"][f]
+            assert float(at.C_T) == summary["C_T"] and float(at.theta_amplitude_deg) == \
+                summary["pitch"]["theta_amplitude_deg"]
+    assert set(_records(out)) == {p.hash for p in sweep.points}
+
+
+def test_resume_runs_only_the_cases_without_a_record(passive_sweep, tmp_path):
+    path, out = _copy(passive_sweep, tmp_path)
+    before = _mtimes(out)
+    again = run_sweep(path, out, workers=2)
+    assert (again.ran, again.skipped) == (0, 4) and _mtimes(out) == before
+    sweep = load_sweep(path)
+    lost = sweep.points[0]  # an ok case whose record is gone: as if its worker had been killed
+    record_path(out, lost.hash).unlink()
+    again = run_sweep(path, out, workers=2)
+    assert (again.ran, again.ok, again.skipped) == (1, 1, 3)
+    after = _mtimes(out)
+    assert set(after) == set(before)
+    assert [name for name in after if after[name] != before.get(name)] == [f"{lost.hash}.json"]
+
+
+def test_retry_failed_runs_the_failed_cases_again(passive_sweep, tmp_path):
+    path, out = _copy(passive_sweep, tmp_path)
+    before = _mtimes(out)
+    again = run_sweep(path, out, workers=2, retry_failed=True)
+    assert (again.ran, again.failed, again.skipped) == (2, 2, 2)
+    failed = {f"{h}.json" for h, r in _records(out).items() if r["status"] == "failed"}
+    after = _mtimes(out)
+    assert {name for name in after if after[name] != before[name]} == failed and len(failed) == 2
+
+
+# ---- kill -9 mid-sweep, then resume -----------------------------------------------------------------
+def test_sigkill_mid_sweep_then_resume_gives_exactly_the_expected_records(tmp_path, capsys):
+    path = _write(tmp_path, TINY_TOML + "[axes]\nheave.strouhal = [0.15, 0.2, 0.25, 0.3, 0.35, 0.4]\n")
+    out = tmp_path / "out"
+    expected = {p.hash for p in load_sweep(path).points}
+    log = open(tmp_path / "driver.log", "w")
+    driver = subprocess.Popen([sys.executable, "-m", "tbem", "sweep", str(path), "--out", str(out), "--workers", "1"],
+                              stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 90
+        while not (out / "cases").is_dir() or not any(p.name[0] != "." for p in (out / "cases").iterdir()):
+            assert driver.poll() is None, (tmp_path / "driver.log").read_text()
+            assert time.monotonic() < deadline, "no record appeared"
+            time.sleep(0.02)
+        os.kill(driver.pid, signal.SIGKILL)  # the driver alone: its worker must die with it
+        driver.wait(10)
+        deadline = time.monotonic() + 10
+        while True:  # the session's processes are gone once its group is empty
+            try:
+                os.killpg(driver.pid, 0)
+            except ProcessLookupError:
+                break
+            assert time.monotonic() < deadline, "the worker outlived the killed driver"
+            time.sleep(0.05)
+    finally:
+        try:
+            os.killpg(driver.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        log.close()
+    done = _records(out)  # every record left is valid JSON named by its hash
+    assert done and set(done) < expected, "the kill should come mid-sweep"
+    assert all(r["status"] == "ok" for r in done.values())
+    before = _mtimes(out)
+
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 0
+    printed = capsys.readouterr().out
+    assert f"{len(expected) - len(done)} ran ({len(expected) - len(done)} ok, 0 failed, 0 lost), {len(done)} skipped" \
+        in printed
+    assert "6: 6 ok, 0 failed, 0 missing" in printed
+    records = _records(out)
+    assert set(records) == expected and all(r["status"] == "ok" for r in records.values())
+    assert sorted(p.name for p in (out / "cases").iterdir()) == sorted(f"{h}.json" for h in expected)
+    assert {name: t for name, t in _mtimes(out).items() if name in before} == before  # finished ones untouched
+    assert sorted(p.name for p in (out / "runs").iterdir()) == sorted(expected)
+    assert all((out / "runs" / h / "summary.json").is_file() for h in expected)
+    assert not any((out / "tmp").iterdir())
+    ds = xr.open_dataset(out / "results.nc", engine="h5netcdf")
+    assert list(ds.status.values) == ["ok"] * 6 and np.all(np.isfinite(ds.C_T.values))
+    assert list(ds.C_T.values) == [records[h]["figures"]["C_T"] for h in ds.hash.values]
+
+
+# ---- dask.distributed ------------------------------------------------------------------------------
+def test_dask_local_cluster_gives_the_local_results(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    path = _write(tmp_path, TINY_TOML + "[axes]\nheave.strouhal = [0.2, 0.3]\n")
+    local = run_sweep(path, tmp_path / "local", workers=1)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        remote = run_sweep(path, tmp_path / "dask", client=client)
+    assert local.ok == remote.ok == 2 and remote.executor.startswith("dask, scheduler tcp://")
+    a = xr.open_dataset(tmp_path / "local" / "results.nc", engine="h5netcdf")
+    b = xr.open_dataset(tmp_path / "dask" / "results.nc", engine="h5netcdf")
+    for f in FIGURES:
+        np.testing.assert_allclose(b[f].values, a[f].values, rtol=1e-12, atol=0)
+    assert list(b.hash.values) == list(a.hash.values) and list(b.status.values) == ["ok", "ok"]
