@@ -79,6 +79,21 @@ def balance(run, *, fast_wake: str = "auto") -> dict:
     ib_b, iw_b = impulses(b, rho)
     d_impulse = (ib_b + iw_b) - (ib_a + iw_a)
     thrust_impulse = float(d_impulse[0] / dt)
+    # The split: the rows frozen at t_a are the same material rows at t_b (wake.nc aligns them).
+    # Kelvin: once shed and away from the body their impulse is conserved, so what they gain over
+    # the period ("drift") measures the discrete roll-up's non-conservation, and the impulse the
+    # period shed (its rows at t_b, less the newest panel at t_a) is the thrust's own share.
+    old = max(a.num_rows - 1, 0)
+    drift = sheet_impulse(b.wake_mu[:old], b.wake_vector_area[:old], rho) - \
+        sheet_impulse(a.wake_mu[:old], a.wake_vector_area[:old], rho)
+    shed = sheet_impulse(b.wake_mu[old:], b.wake_vector_area[old:], rho) - \
+        sheet_impulse(a.wake_mu[old:], a.wake_vector_area[old:], rho)
+    thrust_shed = float((shed[0] + ib_b[0] - ib_a[0]) / dt)
+    # Of the drift, the part in the first period's rows: the starting vortex, the most wound-up.
+    first = int(np.searchsorted(b.wake_shed_time, b.wake_shed_time[0] + run.period)) if b.num_rows else 0
+    first = min(first, old)
+    start_drift = sheet_impulse(b.wake_mu[:first], b.wake_vector_area[:first], rho) - \
+        sheet_impulse(a.wake_mu[:first], a.wake_vector_area[:first], rho)
     thrust_pressure = _interval_mean(run.history, "T", a.t, b.t)
     power = _interval_mean(run.history, "P_in", a.t, b.t)
     core = float(run.attrs["core_radius"])
@@ -92,6 +107,10 @@ def balance(run, *, fast_wake: str = "auto") -> dict:
         "interval": {"t_start": a.t, "t_end": b.t, "step_start": a.step, "step_end": b.step},
         "impulse": {
             "thrust_pressure": thrust_pressure, "thrust_impulse": thrust_impulse, "relative_gap": impulse_gap,
+            "thrust_shed": thrust_shed,
+            "shed_relative_gap": (thrust_shed - thrust_pressure) / max(abs(thrust_pressure), 1e-300),
+            "older_rows_drift": float(drift[0] / dt),
+            "starting_rows_drift": float(start_drift[0] / dt),
             "body_change": (ib_b - ib_a).tolist(), "wake_change": (iw_b - iw_a).tolist(),
             "wake_impulse_end": iw_b.tolist(),
             "verdict": "closes" if abs(impulse_gap) <= IMPULSE_TOLERANCE else "gap",

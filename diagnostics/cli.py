@@ -99,11 +99,19 @@ def _balance(args) -> int:
     print(f"{run.label}: balances over t = {t['t_start']:.4g} .. {t['t_end']:.4g} s (steps {t['step_start']}-{t['step_end']})")
     print(f"  momentum: <T> pressure {i['thrust_pressure']:.5g} N, impulse route {i['thrust_impulse']:.5g} N: "
           f"gap {100 * i['relative_gap']:+.2f}% ({i['verdict']}, tolerance {100 * i['tolerance']:g}%)")
+    print(f"            of which the rows shed in the period {i['thrust_shed']:.5g} N (gap "
+          f"{100 * i['shed_relative_gap']:+.2f}%) and the older rows' drift {i['older_rows_drift']:+.5g} N "
+          f"(0 if the roll-up conserved their impulse; the first period's rows, the starting vortex: "
+          f"{i['starting_rows_drift']:+.5g} N)")
     print(f"  energy:   <P_in> - <T>U = {e['power_left_in_fluid']:.5g} W, dE/dt = {e['energy_rate']:.5g} W: "
           f"gap {100 * e['relative_gap']:+.2f}% of <P_in> = {e['power_in']:.5g} W ({e['verdict']}, tolerance "
           f"{100 * e['tolerance']:g}%)")
     print(f"  eta from the wake 1 - (dE/dt)/<P_in> = {_fmt(e['eta_from_wake'], '.4f')} against eta_hydro "
           f"{run.summary.get('eta_hydro', float('nan')):.4f}")
+    if i["verdict"] == "gap" and abs(i["shed_relative_gap"]) <= i["tolerance"]:
+        print("  diagnosis: the wing's momentum balance closes on the rows it shed this period; the older rows' "
+              "impulse, which Kelvin's theorem conserves, drifts in the discrete roll-up (a wake-model error, "
+              "not a load error)")
     if "gap" in (i["verdict"], e["verdict"]):
         print("  a gap is a diagnosis, not a failure: a coarse chordwise mesh over-predicts the pressure thrust "
               "(docs/method.md RC8), a wake not yet periodic or a coarse step moves both routes; see tbem converge")
@@ -133,7 +141,7 @@ def _picture(args) -> int:
 # ---- compare --------------------------------------------------------------------------------------
 
 def _compare(args) -> int:
-    from diagnostics.metrics import RING_METRICS, run_metrics
+    from diagnostics.metrics import EXTRA_METRICS, RING_METRICS, run_metrics
     from diagnostics.picture import render_pair
 
     runs = [open_run(args.run_a), open_run(args.run_b)]
@@ -147,7 +155,7 @@ def _compare(args) -> int:
     width = 30
     print(f"{'':<{width}} {'A':>14} {'B':>14}   B/A")
     print(f"{'case':<{width}} {rows[0]['label'][:40]}  |  {rows[1]['label'][:40]}")
-    for key in ("C_T", "eta", *RING_METRICS, "rings"):
+    for key in ("C_T", "eta", *RING_METRICS, *EXTRA_METRICS, "rings"):
         a, b = rows[0].get(key), rows[1].get(key)
         ratio = (b / a) if isinstance(a, (int, float)) and isinstance(b, (int, float)) and a else float("nan")
         print(f"{key:<{width}} {_fmt(a):>14} {_fmt(b):>14}   {_fmt(ratio, '.3f')}")

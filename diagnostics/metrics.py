@@ -22,8 +22,10 @@ RING_METRICS = {
     "formation_number": ("formation-time analogue L / D", "-"),
     "impulse_share": ("2 f I_x / <T>, the rings' share of the thrust", "-"),
     "wavelength": ("wake wavelength lambda f / U (1: rings convect at U)", "-"),
-    "tip_circulation": ("tip-vortex circulation Gamma_tip / (U c)", "-"),
 }
+#: Reported beside the ring metrics but not correlated: for rings that span the whole sheet the
+#: tip vortices carry the mid-span circulation (Kelvin), so Gamma_tip equals Gamma to round-off.
+EXTRA_METRICS = {"tip_circulation": ("tip-vortex circulation Gamma_tip / (U c)", "-")}
 #: Performance figures the metrics are compared with.
 PERFORMANCE = ("C_T", "eta")
 

@@ -39,15 +39,15 @@ def _grid_mesh(nodes, cell_values):
     return mesh
 
 
-def _scene(plotter, run, snapshot, *, view: str, clim, title: str | None, lines: bool = True):
+def _scene(plotter, run, snapshot, *, view: str, clim, title: str | None, lines: bool = True, bar: bool = True):
     import pyvista as pv
 
     if view not in VIEWS:
         raise ValueError(f"view = {view!r} is unknown: choose one of {sorted(VIEWS)}")
-    bar = {"title": "mu [m2/s]", "n_labels": 5, "fmt": "%.2f", "vertical": True, "position_x": 0.88,
+    bar_args = {"title": "mu [m2/s]", "n_labels": 5, "fmt": "%.2f", "vertical": True, "position_x": 0.88,
            "position_y": 0.15, "height": 0.7, "width": 0.06}
     body = _grid_mesh(snapshot.body_nodes, snapshot.body_mu)
-    plotter.add_mesh(body, scalars="mu", cmap=COLORMAP, clim=clim, scalar_bar_args=bar, show_scalar_bar=True)
+    plotter.add_mesh(body, scalars="mu", cmap=COLORMAP, clim=clim, scalar_bar_args=bar_args, show_scalar_bar=bar)
     focus = snapshot.body_nodes.reshape(-1, 3).mean(axis=0)
     if snapshot.num_rows:
         wake = _grid_mesh(snapshot.wake_nodes, snapshot.wake_mu)
@@ -59,12 +59,9 @@ def _scene(plotter, run, snapshot, *, view: str, clim, title: str | None, lines:
         focus = 0.5 * (focus + snapshot.wake_nodes.reshape(-1, 3).mean(axis=0))
     plotter.set_background("white")
     direction, up = (np.asarray(v, dtype=float) for v in VIEWS[view])
-    extent = float(np.ptp(np.concatenate([snapshot.body_nodes.reshape(-1, 3),
-                                          snapshot.wake_nodes.reshape(-1, 3) if snapshot.num_rows else
-                                          np.zeros((0, 3))]), axis=0).max())
-    plotter.camera.focal_point = focus
-    plotter.camera.position = focus + 1.3 * extent * direction / np.linalg.norm(direction)
-    plotter.camera.up = up
+    plotter.camera_position = [tuple(focus + direction / np.linalg.norm(direction)), tuple(focus), tuple(up)]
+    plotter.reset_camera()  # keeps the view direction, fits body and wake in the frame
+    plotter.camera.zoom(1.15)
     text = title if title is not None else f"{run.label}\nt = {snapshot.t:.3f} s (step {snapshot.step})"
     plotter.add_text(text, position="upper_left", font_size=10, color="black")
 
@@ -111,7 +108,7 @@ def render_pair(runs, out, *, view: str = "paper", window=(2400, 900)) -> Path:
         clim = (min(lows), max(highs))
         for i, run in enumerate(runs):
             plotter.subplot(0, i)
-            _scene(plotter, run, run.snapshot(), view=view, clim=clim, title=None)
+            _scene(plotter, run, run.snapshot(), view=view, clim=clim, title=None, bar=i == len(runs) - 1)
         return _save(plotter, out)
     finally:
         plotter.close()

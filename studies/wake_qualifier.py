@@ -5,7 +5,7 @@ Two parts (issue: diagnostics), each a set of run folders under ``--out``:
 * ``paper``: the four wake cases of Figs 9-10 (``studies/cases/``, PPC K/rho 4 and 6 against APC
   A = 7 deg at s/c 4 and 6, St 0.3), then ``tbem-wake compare`` PPC against APC per aspect ratio;
 * ``sweep``: a screening sweep of both laws (s/c 4, St 0.2 / 0.3; PPC K/rho 2-32, APC A 5-20 deg;
-  a coarse mesh, N_c 12, N_s 10, 40 steps a period, 3 periods), then ``tbem-wake correlate``.
+  a screening mesh, N_c 24, N_s 16, 40 steps a period, 3 periods), then ``tbem-wake correlate``.
 
 Each case runs in its own spawned process with one Taichi thread (``--workers`` at a time) and
 writes its run folder through :func:`tbem.run_case`; a folder that already holds a summary.json
@@ -31,7 +31,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 PAPER = ["ppc_s4_st03_k4", "apc_s4_st03_a7", "ppc_s6_st03_k6", "apc_s6_st03_a7"]
-SWEEP_NUMERICS = {"chordwise": 12, "spanwise": 10, "steps_per_period": 40, "periods": 3}
+SWEEP_NUMERICS = {"chordwise": 24, "spanwise": 16, "steps_per_period": 40, "periods": 3}
 STROUHAL = [0.2, 0.3]
 STIFFNESS = [2.0, 4.0, 8.0, 16.0, 32.0]  # K/rho [m^5/(s^2 rad)]
 TARGET_ANGLE = [5.0, 7.0, 10.0, 15.0, 20.0]  # A [deg]

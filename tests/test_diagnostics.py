@@ -260,3 +260,31 @@ def test_cli_names_what_is_missing(tmp_path, real_run, capsys):
     assert "has no step 3" in capsys.readouterr().err
     with pytest.raises(RunFolderError):
         open_run(foreign)
+
+
+def test_animation_writes_every_saved_step(real_run, tmp_path):
+    from PIL import Image
+
+    out = tmp_path / "wake.gif"
+    assert wake_main(["picture", str(real_run), "--animate", "--out", str(out), "--window", "320", "180",
+                      "--view", "top"]) == 0
+    with Image.open(out) as gif:
+        assert gif.n_frames == len(open_run(real_run).steps())
+    assert wake_main(["picture", str(real_run), "--animate", "--out", str(tmp_path / "wake.avi")]) == 2
+
+
+@pytest.mark.slow
+def test_momentum_balance_closes_on_the_shed_rows_at_the_converged_mesh(tmp_path):
+    """The default kinematics at N_c 48, N_s 30, 80 steps a period, 4 periods (about a minute).
+    Measured: the rows shed in the last period carry +0.85% of the pressure thrust's impulse;
+    the strict route (all rows) is +18%, because the older rows' impulse drifts in the discrete
+    roll-up (+148 N of 855 N, +98 N of it in the starting vortex's rows): the drift is reported,
+    not hidden, and the shed route is what the wing's loads are checked against."""
+    case = tmp_path / "converged.toml"
+    case.write_text("[numerics]\nchordwise = 48\nspanwise = 30\nsteps_per_period = 80\nperiods = 4\n")
+    out = tmp_path / "run"
+    assert tbem_main(["run", str(case), "--out", str(out), "--quiet", "--vtk-every", "0"]) == 0
+    i = balance(open_run(out))["impulse"]
+    assert abs(i["shed_relative_gap"]) < 0.03
+    # The strict route is the shed one plus the drift (bookkeeping identity, to round-off).
+    assert i["thrust_impulse"] == pytest.approx(i["thrust_shed"] + i["older_rows_drift"], rel=1e-10)

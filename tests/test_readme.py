@@ -18,17 +18,35 @@ README = Path(__file__).resolve().parents[1] / "README.md"
 COMMANDS = {
     "steady": ["steady", "--span-over-chord", "4", "--alpha-deg", "5", "--out", "{out}/steady"],
     "run": ["run", "--out", "{out}/default", "--quiet"],
+    # tbem-wake commands (diagnostics.cli) on the default run, which they run first
+    "wake_rings": ["wake", "rings", "{out}/default"],
+    "wake_balance": ["wake", "balance", "{out}/default"],
 }
+
+
+def _main(args):
+    """tbem's CLI, or tbem-wake's for ["wake", ...] (after the default run they read)."""
+    from tbem.cli import main
+
+    if args[0] != "wake":
+        return main(args)
+    from diagnostics.cli import main as wake_main
+
+    folder = Path(args[-1])
+    if not (folder / "wake.nc").is_file():
+        assert main(["run", "--out", str(folder), "--quiet"]) == 0
+    return wake_main(args[1:])
 BLOCK = re.compile(r"<!-- output: (\w+) -->\n```\n(.*?)```", re.S)
 TIMING = re.compile(r"\d+(\.\d+)? s(/step)?\b")
 
 
 def printed(name: str, out_dir: Path, capsys) -> str:
     """What ``tbem <command>`` prints to stdout, with the output folder shown as ``runs``."""
-    from tbem.cli import main
-
     args = [a.format(out=out_dir) for a in COMMANDS[name]]
-    assert main(args) == 0
+    if args[0] == "wake":
+        _main(["run", "--out", str(out_dir / "default"), "--quiet"])
+        capsys.readouterr()
+    assert _main(args) == 0
     return capsys.readouterr().out.replace(str(out_dir), "runs")
 
 
@@ -54,15 +72,18 @@ if __name__ == "__main__" and "--update" in sys.argv:
     import tempfile
 
     import tbem
-    from tbem.cli import main
 
     tbem.init()
     text = README.read_text()
     with tempfile.TemporaryDirectory() as tmp:
         for name in COMMANDS:
             buffer = io.StringIO()
+            args = [a.format(out=tmp) for a in COMMANDS[name]]
+            if args[0] == "wake" and not (Path(tmp) / "default" / "wake.nc").is_file():
+                with contextlib.redirect_stdout(io.StringIO()):
+                    _main(["run", "--out", f"{tmp}/default", "--quiet"])
             with contextlib.redirect_stdout(buffer):
-                assert main([a.format(out=tmp) for a in COMMANDS[name]]) == 0
+                assert _main(args) == 0
             new = buffer.getvalue().replace(tmp, "runs")
             text = re.sub(rf"(<!-- output: {name} -->\n```\n)(.*?)(```)", lambda m: m.group(1) + new + m.group(3),
                           text, flags=re.S)
