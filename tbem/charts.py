@@ -89,7 +89,7 @@ def iso_eta_lines(st, x, ct, eta, levels=None) -> list[tuple[float, np.ndarray]]
         plt.close(fig)
 
 
-def design_chart(ds, out, *, title: str | None = None, eta_levels=None) -> list[Path]:
+def design_chart(ds, out, *, title: str | None = None, eta_levels=None, eta: str = "eta") -> list[Path]:
     """Draw the chart of a results Dataset to ``out`` (.png) and the same name .svg.
 
     Parameters
@@ -102,6 +102,9 @@ def design_chart(ds, out, *, title: str | None = None, eta_levels=None) -> list[
         Chart title (default: the dataset's ``title`` attribute).
     eta_levels : sequence of float, optional
         Iso-eta levels (default: a round step, 0.01 to 0.1, giving 3-8 lines in the data's range).
+    eta : {"eta", "eta_hydro", "eta_heave"}
+        Which efficiency the thin lines show: the summary's (on the power the pitch law declares),
+        on the hydrodynamic input power, or on the heave power alone.
     """
     import matplotlib
 
@@ -110,7 +113,9 @@ def design_chart(ds, out, *, title: str | None = None, eta_levels=None) -> list[
 
     st_dim, x_dim = chart_axes(ds)
     ct = ds["C_T"].transpose(st_dim, x_dim).values.astype(float)
-    eta = ds["eta"].transpose(st_dim, x_dim).values.astype(float)
+    if eta not in ds:
+        raise ValueError(f"eta = {eta!r}: the results have no such variable (eta, eta_hydro, eta_heave)")
+    eta_name, eta = eta, ds[eta].transpose(st_dim, x_dim).values.astype(float)
     st = np.asarray(ds[st_dim].values, dtype=float)
     x = np.asarray(ds[x_dim].values, dtype=float)
     status = ds["status"].transpose(st_dim, x_dim).values if "status" in ds else np.full(ct.shape, "ok")
@@ -127,7 +132,8 @@ def design_chart(ds, out, *, title: str | None = None, eta_levels=None) -> list[
     mapped, values, levels = _iso_eta_setup(st, x, ct, eta, eta_levels)
     if levels:
         cs = ax.tricontour(mapped, values, levels=levels, colors="0.35", linewidths=0.8)
-        ax.clabel(cs, fmt=lambda v: f"η = {v:.2f}", fontsize=7)
+        symbol = {"eta": "η", "eta_hydro": "η_hydro", "eta_heave": "η_heave"}.get(eta_name, eta_name)
+        ax.clabel(cs, fmt=lambda v: f"{symbol} = {v:.2f}", fontsize=7)
     failed = status != "ok"
     if failed.any():
         ax.plot(X[failed], np.full(failed.sum(), ax.get_ylim()[0]), "x", color="red", ms=8, mew=2,

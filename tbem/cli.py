@@ -621,6 +621,9 @@ def _add_chart(sub) -> None:
     p.add_argument("results", type=Path, help="results.nc of a tbem sweep (axes: heave.strouhal and one more)")
     p.add_argument("--out", type=Path, default=None, help="figure (default: beside RESULTS, .png and .svg)")
     p.add_argument("--title", default=None, help="chart title (default: the sweep's title)")
+    p.add_argument("--eta", default="eta", choices=["eta", "eta_hydro", "eta_heave"],
+                   help="the thin lines' efficiency: the summary's (default; on the power the pitch law declares), "
+                   "on the hydrodynamic input power, or on the heave power alone")
     p.set_defaults(handler=_run_chart)
 
 
@@ -639,7 +642,7 @@ def _run_chart(args) -> int:
     if "C_T" not in ds or "eta" not in ds:
         raise InputError(f"RESULTS = {str(args.results)!r} has no C_T and eta: not the results.nc of a tbem sweep")
     try:
-        paths = design_chart(ds, args.out or args.results.with_suffix(".png"), title=args.title)
+        paths = design_chart(ds, args.out or args.results.with_suffix(".png"), title=args.title, eta=args.eta)
     except ValueError as exc:
         raise InputError(f"RESULTS = {str(args.results)!r}: {exc}") from None
     print(f"wrote {paths[0]} and {paths[1]}")
