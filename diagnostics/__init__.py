@@ -1,4 +1,4 @@
-"""diagnostics: the wake as a performance qualifier (docs/method.md §9), from tbem run folders.
+"""diagnostics: the wake as a performance qualifier (docs/method.md §10), from tbem run folders.
 
 It reads what ``tbem run`` writes (summary.json, history.nc, wake.nc) and the public :mod:`tbem`
 API, never the solver's internals::

@@ -1,4 +1,4 @@
-"""Momentum and energy balances that tie the wake to the loads (docs/method.md §9).
+"""Momentum and energy balances that tie the wake to the loads (docs/method.md §10).
 
 **Impulse route.** The hydrodynamic impulse of body and wake, I = I_B + I_W with
 I = -rho sum mu a (doublet sheets, our signs), changes at the rate of the force the fluid takes
@@ -12,7 +12,7 @@ history). The body's impulse is periodic; the wake's grows by the two rings shed
 
 **Energy route.** The kinetic energy of the perturbation flow,
 E = -(rho/2) [sum_B mu sigma A + sum_W mu_w (u . n_W) A] (u the perturbation velocity at the
-wake centroids, with the run's vortex core: docs/method.md RC7), grows at the rate the wing's
+wake centroids, with the run's vortex core; U e_x + u would add a spurious U I_W,x / 2), grows at the rate the wing's
 hydrodynamic power leaves in the fluid, net of the useful work:
 
     <P_in> - <T> U = [E(t_b) - E(t_a)] / (t_b - t_a),
@@ -74,7 +74,7 @@ def balance(run, *, fast_wake: str = "auto") -> dict:
     """
     a, b = run.period_snapshots()
     rho, U = run.density, run.speed
-    dt = b.t - a.t
+    dt = b.t - a.t  # the interval: one period
     ib_a, iw_a = impulses(a, rho)
     ib_b, iw_b = impulses(b, rho)
     d_impulse = (ib_b + iw_b) - (ib_a + iw_a)
@@ -90,7 +90,8 @@ def balance(run, *, fast_wake: str = "auto") -> dict:
         sheet_impulse(a.wake_mu[old:], a.wake_vector_area[old:], rho)
     thrust_shed = float((shed[0] + ib_b[0] - ib_a[0]) / dt)
     # Of the drift, the part in the first period's rows: the starting vortex, the most wound-up.
-    first = int(np.searchsorted(b.wake_shed_time, b.wake_shed_time[0] + run.period)) if b.num_rows else 0
+    half_step = 0.5 * float(run.attrs["dt"])  # a margin: round-off in the shedding times moves no row
+    first = int(np.searchsorted(b.wake_shed_time, b.wake_shed_time[0] + run.period - half_step)) if b.num_rows else 0
     first = min(first, old)
     start_drift = sheet_impulse(b.wake_mu[:first], b.wake_vector_area[:first], rho) - \
         sheet_impulse(a.wake_mu[:first], a.wake_vector_area[:first], rho)

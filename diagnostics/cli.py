@@ -1,4 +1,4 @@
-"""``tbem-wake``: the wake of a run folder in numbers and pictures (docs/method.md §9).
+"""``tbem-wake``: the wake of a run folder in numbers and pictures (docs/method.md §10).
 
 Subcommands::
 
@@ -114,7 +114,7 @@ def _balance(args) -> int:
               "not a load error)")
     if "gap" in (i["verdict"], e["verdict"]):
         print("  a gap is a diagnosis, not a failure: a coarse chordwise mesh over-predicts the pressure thrust "
-              "(docs/method.md RC8), a wake not yet periodic or a coarse step moves both routes; see tbem converge")
+              "(docs/method.md §12.1), a wake not yet periodic or a coarse step moves both routes; see tbem converge")
     return EXIT_OK
 
 
@@ -130,6 +130,16 @@ def _picture(args) -> int:
         raise RunFolderError(f"--window {args.window[0]} {args.window[1]}: width and height must be in [16, 8192] pixels")
     if args.animate:
         out = args.out or run.path / "wake.gif"
+        if Path(out).suffix.lower() not in (".gif", ".mp4"):
+            raise RunFolderError(f"--out {str(out)!r}: an animation is a .gif (or an .mp4 with imageio-ffmpeg)")
+        if args.step is not None:
+            raise RunFolderError("--step chooses one saved step: it does not combine with --animate (every step)")
+        if Path(out).suffix.lower() == ".mp4":
+            try:
+                import imageio_ffmpeg  # noqa: F401
+            except ImportError:
+                raise RunFolderError(f"--out {str(out)!r}: an .mp4 needs imageio-ffmpeg (pip install imageio-ffmpeg); "
+                                     "write a .gif instead") from None
         animate(run, out, view=args.view, window=args.window)
     else:
         out = args.out or run.path / "wake.png"
@@ -244,11 +254,12 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.handler(args)
-    except RunFolderError as exc:
+    except RunFolderError as exc:  # a missing or foreign folder, a bad option value
         print(f"tbem-wake: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except ValueError as exc:  # bad option values met below the parser (view, animation suffix)
-        print(f"tbem-wake: {exc}", file=sys.stderr)
+    except OSError as exc:  # an output that cannot be written (a read-only --out, a full disk)
+        print(f"tbem-wake: cannot write {getattr(exc, 'filename', None) or 'the output'}: {exc.strerror or exc}",
+              file=sys.stderr)
         return EXIT_USAGE
 
 

@@ -1,6 +1,6 @@
 """One run's wake in numbers: the last period's rings, nondimensional, beside C_T and eta.
 
-What ``tbem-wake compare`` tabulates and ``tbem-wake correlate`` correlates (docs/method.md §9,
+What ``tbem-wake compare`` tabulates and ``tbem-wake correlate`` correlates (docs/method.md §10,
 "qualifier study"). Lengths are on the chord c, circulations on U c, and the ring impulse on
 what the thrust needs: two rings a period carry 2 f I_x = <T> if the rings alone hold the
 wake's momentum (the impulse route of :mod:`diagnostics.balance`).
@@ -26,7 +26,9 @@ RING_METRICS = {
 #: Reported beside the ring metrics but not correlated: for rings that span the whole sheet the
 #: tip vortices carry the mid-span circulation (Kelvin), so Gamma_tip equals Gamma to round-off.
 EXTRA_METRICS = {"tip_circulation": ("tip-vortex circulation Gamma_tip / (U c)", "-")}
-#: Performance figures the metrics are compared with.
+#: Performance figures the metrics are compared with. eta is on the hydrodynamic input power for
+#: every law (the summary's eta is on the heave power for a free, passive pitch), so that runs of
+#: both laws are compared on one definition.
 PERFORMANCE = ("C_T", "eta")
 
 
@@ -38,7 +40,8 @@ def run_metrics(run) -> dict:
     analysis = find_rings(run.snapshot(), rho, run.period)
     last = analysis.last_period(2)
     thrust = float(run.summary.get("thrust_mean", np.nan))
-    out = {"run": str(run.path), "label": run.label, "C_T": float(run.summary["C_T"]), "eta": float(run.summary["eta"]),
+    out = {"run": str(run.path), "label": run.label, "C_T": float(run.summary["C_T"]),
+           "eta": float(run.summary["eta_hydro"]), "eta_summary": float(run.summary["eta"]),
            "rings": len(analysis.rings), "rings_last_period": len(last), "incomplete_regions": analysis.incomplete,
            "fragments": analysis.fragments}
     if last:

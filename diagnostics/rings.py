@@ -1,4 +1,4 @@
-"""Vortex rings of the wake sheet, read from its doublet field (docs/method.md §9).
+"""Vortex rings of the wake sheet, read from its doublet field (docs/method.md §10).
 
 A constant-strength doublet sheet is a lattice of vortex rings: the doublet value is the
 circulation of the equivalent ring, and the vortex lines are the iso-mu lines (gamma = n x grad mu
@@ -13,7 +13,7 @@ is one ring of the reverse Karman street. Per region r:
   moving with V gets +rho Vol V / 2; Lamb 1932 Ch. VI), jet angle psi_r = atan2(|I_perp|, I_x);
 * coherence kappa_r = |I_r| / (rho Gamma_r |A_r|): 1 for a flat top-hat mu (one ring of
   circulation Gamma on the region's edge), smaller for a broad, graded region; not bounded by 1
-  once the sheet rolls up (docs/method.md RC7);
+  once the sheet rolls up (docs/method.md §10.3);
 * centroid (|mu| A weighted), streamwise spacing to the next ring, tilt of its plane,
   arc length L of the sheet it holds and the formation-time analogue L/D, D = 2 R
   (Gharib, Rambod & Shariff 1998, J. Fluid Mech. 360: 121-140).
@@ -112,11 +112,14 @@ def _region_metrics(mask, mu, centroid, vector_area, nodes, shed, density) -> di
     norm_A, norm_I = float(np.linalg.norm(A)), float(np.linalg.norm(impulse))
     rows = np.nonzero(mask.any(axis=1))[0]
     k0, k1 = int(rows[0]), int(rows[-1])
-    # L: the sheet's arc length through the region, along the strip where |mu| peaks.
+    # L: the sheet's arc length through the region, along the strip where |mu| peaks, over the
+    # rows the region holds on that strip (the mu = 0 line is tilted across the span, so the
+    # region's row span over all strips would overstate it).
     peak = np.unravel_index(np.argmax(np.where(mask, np.abs(mu), -1.0)), mu.shape)
     j = int(peak[1])
+    on_strip = np.nonzero(mask[:, j])[0]
     column = 0.5 * (nodes[:, j] + nodes[:, j + 1])  # node rows along the strip's mid-line
-    length = float(np.sum(np.linalg.norm(np.diff(column[k0: k1 + 2], axis=0), axis=1)))
+    length = float(np.sum(np.linalg.norm(np.diff(column[on_strip[0]: on_strip[-1] + 2], axis=0), axis=1)))
     radius = float(np.sqrt(norm_A / np.pi))
     return dict(
         sign=int(np.sign(m[np.argmax(np.abs(m))])), rows=(k0, k1), shed_time=(float(shed[k0]), float(shed[k1])),
@@ -157,7 +160,7 @@ class RingAnalysis:
     wavelength : float or None
         Streamwise distance between successive rings of one sign (mean), or None. [m]
     spacings : list of float
-        Streamwise centroid distance from each ring to the next. [m]
+        Streamwise centroid distance |x_next - x| from each ring to the next (younger) one. [m]
     """
 
     rings: list
@@ -200,11 +203,16 @@ def find_rings(snapshot, density: float, period: float) -> RingAnalysis:
             continue
         rings.append(Ring(**_region_metrics(mask, mu, snapshot.wake_centroid, snapshot.wake_vector_area,
                                             snapshot.wake_nodes, snapshot.wake_shed_time, density)))
-    spacings = [float(b.centroid[0] - a.centroid[0]) for a, b in zip(rings, rings[1:])]
-    same = [abs(float(c.centroid[0] - a.centroid[0])) for a, c in zip(rings, rings[2:])]
+    spacings = [abs(float(b.centroid[0] - a.centroid[0])) for a, b in zip(rings, rings[1:])]
+    same = []  # successive rings of one sign (a missing or split ring must not pair opposite signs)
+    for sign in (1, -1):
+        xs = [r.centroid[0] for r in rings if r.sign == sign]
+        same += [abs(float(b - a)) for a, b in zip(xs, xs[1:])]
     wavelength = float(np.mean(same)) if same else None
-    t_end = float(snapshot.wake_shed_time[-1])
-    recent = snapshot.wake_shed_time > t_end - period
+    shed = snapshot.wake_shed_time
+    t_end = float(shed[-1])
+    half_step = 0.5 * float(np.min(np.diff(shed))) if len(shed) > 1 else 0.0
+    recent = shed > t_end - period + half_step  # one period of rows, robust to round-off in the times
     mid = mu.shape[1] // 2
     middle = mu[:, mid] if mu.shape[1] % 2 else 0.5 * (mu[:, mid - 1] + mu[:, mid])
     tip = float(np.max(np.abs(middle[recent]))) if np.any(recent) else 0.0

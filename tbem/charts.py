@@ -10,7 +10,8 @@ axis, e.g. K/rho or A_max):
   from (St, x), never from (x, C_T), so a folded map cannot make wrong triangles; see
   ../shared/PLATFORM.md), labelled with their eta;
 * marks: a red cross where a case failed (at the x of the case, on the lower axis), an open
-  circle where a case is not periodic (period-to-period thrust change above 1%).
+  circle where a case is not periodic (period-to-period thrust change above 1%); a case not run
+  yet ("missing") leaves a gap.
 
 PNG and SVG are written side by side, atomically.
 """
@@ -47,6 +48,9 @@ def chart_axes(ds) -> tuple[str, str]:
         raise ValueError(f"a design chart needs one Strouhal axis (case key 'heave.strouhal'); axes are "
                          f"{[_key(ds, d) for d in dims]}")
     x = [d for d in dims if d != st[0]][0]
+    if not np.issubdtype(np.asarray(ds[x].values).dtype, np.number):
+        raise ValueError(f"a design chart needs a numeric second axis; {_key(ds, x)!r} holds "
+                         f"{list(np.asarray(ds[x].values))}")
     return st[0], x
 
 
@@ -134,7 +138,7 @@ def design_chart(ds, out, *, title: str | None = None, eta_levels=None, eta: str
         cs = ax.tricontour(mapped, values, levels=levels, colors="0.35", linewidths=0.8)
         symbol = {"eta": "η", "eta_hydro": "η_hydro", "eta_heave": "η_heave"}.get(eta_name, eta_name)
         ax.clabel(cs, fmt=lambda v: f"{symbol} = {v:.2f}", fontsize=7)
-    failed = status != "ok"
+    failed = status == "failed"  # "missing" (not run yet) is not a failure: no mark
     if failed.any():
         ax.plot(X[failed], np.full(failed.sum(), ax.get_ylim()[0]), "x", color="red", ms=8, mew=2,
                 label=f"failed ({int(failed.sum())})", clip_on=False)
@@ -148,7 +152,9 @@ def design_chart(ds, out, *, title: str | None = None, eta_levels=None, eta: str
     ax.grid(alpha=0.3)
     if failed.any() or aperiodic.any():
         ax.legend(fontsize=8, loc="best")
-    ax.set_title(title or ds.attrs.get("title", ""), fontsize=10)
+    import textwrap
+
+    ax.set_title(textwrap.fill(title or ds.attrs.get("title", ""), 95), fontsize=9)
     out = Path(out)
     paths = []
     for path in (out.with_suffix(".png"), out.with_suffix(".svg")):

@@ -602,13 +602,13 @@ def _sweep_chart(results: Path):
         return None
     with xr.open_dataset(results, engine="h5netcdf") as ds:
         ds = ds.load()
-    try:
-        chart_axes(ds)
-    except ValueError:
-        return None
     if not np.any(ds["status"].values == "ok"):
         return None
-    return design_chart(ds, results.with_suffix(".png"))
+    try:
+        chart_axes(ds)
+        return design_chart(ds, results.with_suffix(".png"))
+    except ValueError:  # axes that make no chart (not St and one numeric axis): the results stand alone
+        return None
 
 
 # ---- tbem chart, tbem plot -------------------------------------------------------------------------

@@ -84,7 +84,9 @@ def test_sign_regions_and_fragments():
 def test_vortex_lines_are_the_iso_mu_circles_of_a_gaussian():
     s = 0.5
     snap = flat_sheet(lambda x, z: np.exp(-(x**2 + z**2) / (2 * s**2)), rows=80, strips=80)
-    for level, xyz in vortex_lines(snap, levels=[0.5]):
+    lines = vortex_lines(snap, levels=[0.5])
+    assert len(lines) == 1  # one closed circle
+    for level, xyz in lines:
         r = np.hypot(xyz[:, 0], xyz[:, 2])
         expected = s * np.sqrt(2 * np.log(1 / level))
         assert np.max(np.abs(r - expected)) < 0.01  # bilinear on a 0.05 grid
@@ -168,8 +170,8 @@ def test_two_rings_per_period_on_a_real_run(real_run):
     # Rings of one sign are a wavelength apart, about U / f (the sheet convects at about U).
     lam = analysis.wavelength * (1.0 / run.period) / run.speed
     assert 0.9 < lam < 1.15
-    assert run.steps() == list(range(0, 120, 10)) + [119] or 119 in run.steps()
-    assert 79 in run.steps()  # one period before the last: the balances need it
+    # every 10th step, the step one period before the last (the balances need it) and the last
+    assert run.steps() == [0, 10, 20, 30, 40, 50, 60, 70, 79, 80, 90, 100, 110, 119]
 
 
 def test_wake_nc_records_the_case_version_and_the_last_sheet(real_run):
@@ -288,3 +290,38 @@ def test_momentum_balance_closes_on_the_shed_rows_at_the_converged_mesh(tmp_path
     assert abs(i["shed_relative_gap"]) < 0.03
     # The strict route is the shed one plus the drift (bookkeeping identity, to round-off).
     assert i["thrust_impulse"] == pytest.approx(i["thrust_shed"] + i["older_rows_drift"], rel=1e-10)
+
+
+def test_correlations_of_known_monotone_and_independent_metrics():
+    from diagnostics.correlate import correlations
+
+    rng = np.random.default_rng(1)
+    rows = []
+    for k in range(12):
+        rows.append({"label": "passive pitch", "C_T": 0.1 * k, "eta": 0.5 + 0.01 * k**2,  # monotone, not linear
+                     "circulation": 2.0 * k + 1.0, "radius": float(rng.normal()), "coherence": np.nan})
+    table = {(e["metric"], e["performance"]): e for e in correlations(rows)}
+    assert table[("circulation", "C_T")]["spearman"] == pytest.approx(1.0)
+    assert table[("circulation", "C_T")]["pearson"] == pytest.approx(1.0)
+    assert table[("circulation", "eta")]["spearman"] == pytest.approx(1.0)
+    assert table[("circulation", "eta")]["pearson"] < 0.99  # rank, not linear
+    assert table[("circulation", "C_T")]["spearman_p"] < 1e-6
+    assert table[("radius", "C_T")]["spearman_p"] > 1e-3  # noise is not a correlation
+    assert table[("coherence", "C_T")]["runs"] == 0 and np.isnan(table[("coherence", "C_T")]["spearman"])
+
+
+def test_prescribed_wake_conserves_the_older_rows_impulse(tmp_path):
+    """A prescribed wake translates rigidly with U and keeps its strengths: the older rows' impulse
+    must not drift at all (to round-off), which pins the split's row bookkeeping."""
+    case = tmp_path / "prescribed.toml"
+    case.write_text("[numerics]\nchordwise = 8\nspanwise = 6\nsteps_per_period = 24\nperiods = 2\n"
+                    "wake = \"prescribed\"\n")
+    out = tmp_path / "run"
+    assert tbem_main(["run", str(case), "--out", str(out), "--quiet", "--vtk-every", "0"]) == 0
+    run = open_run(out)
+    a, b = run.period_snapshots()
+    # the rows frozen at t_a are rows 0 .. R_a - 2 of both; row R_a - 1 was the newest panel at t_a
+    assert b.wake_shed_time[a.num_rows - 1] == pytest.approx(a.t)
+    i = balance(run)["impulse"]
+    assert abs(i["older_rows_drift"]) < 1e-9 * abs(i["thrust_pressure"])
+    assert i["thrust_impulse"] == pytest.approx(i["thrust_shed"], rel=1e-9)

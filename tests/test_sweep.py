@@ -194,7 +194,7 @@ def test_worker_records_a_diverged_case_as_failed(tmp_path):
     assert read_record(out, task["hash"]) == record
     assert record["case"] == case.to_dict() and record["tbem_version"] == __version__
     assert all(record["figures"][f] is None for f in FIGURES)
-    assert not run_path(out, task["hash"]).exists() and not any((out / "tmp").iterdir())
+    assert not run_path(out, task["hash"]).exists() and not any((out / ".sweep-tmp").iterdir())
 
 
 def test_worker_of_a_sweep_run_that_lost_its_folder_writes_nothing(tmp_path):
@@ -331,7 +331,7 @@ def test_sigkill_mid_sweep_then_resume_gives_exactly_the_expected_records(tmp_pa
     assert {name: t for name, t in _mtimes(out).items() if name in before} == before  # finished ones untouched
     assert sorted(p.name for p in (out / "runs").iterdir()) == sorted(expected)
     assert all((out / "runs" / h / "summary.json").is_file() for h in expected)
-    assert not any((out / "tmp").iterdir())
+    assert not any((out / ".sweep-tmp").iterdir())
     ds = xr.open_dataset(out / "results.nc", engine="h5netcdf")
     assert list(ds.status.values) == ["ok"] * 6 and np.all(np.isfinite(ds.C_T.values))
     assert list(ds.C_T.values) == [records[h]["figures"]["C_T"] for h in ds.hash.values]
@@ -351,3 +351,32 @@ def test_dask_local_cluster_gives_the_local_results(tmp_path):
     for f in FIGURES:
         np.testing.assert_allclose(b[f].values, a[f].values, rtol=1e-12, atol=0)
     assert list(b.hash.values) == list(a.hash.values) and list(b.status.values) == ["ok", "ok"]
+
+
+def test_case_hash_is_pinned():
+    """A record's name must not change with an upgrade that leaves the case as it is: the hash of
+    this case (the built-in default with a passive law) is pinned. If a new case key with a default
+    changes it, every sweep re-runs: change the pin on purpose and say so in the release notes."""
+    case = Case.from_dict({"pitch": {"law": "passive", "stiffness_over_density": 4.0}})
+    assert case_hash(case) == "2d8aacb8e4c3ec4a"
+
+
+def test_dask_workers_with_more_than_one_thread_are_refused(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    from tbem.validation import InputError
+
+    path = _write(tmp_path, TINY_TOML + "[axes]\nheave.strouhal = [0.2]\n")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=True, dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        with pytest.raises(InputError, match="nthreads"):
+            run_sweep(path, tmp_path / "dask", client=client)
+    assert not list((tmp_path / "dask").rglob("*.json"))  # refused before any case ran
+
+
+def test_a_sweep_over_a_string_axis_still_ends_cleanly_without_a_chart(tmp_path, capsys):
+    from tbem.cli import main
+
+    path = _write(tmp_path, TINY_TOML + "[axes]\nheave.strouhal = [0.2, 0.3]\n\"numerics.wake\" = [\"prescribed\", \"free\"]\n")
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--workers", "2"]) == 0
+    assert "chart" not in capsys.readouterr().out
+    assert not (tmp_path / "out" / "results.png").exists()

@@ -1,6 +1,6 @@
 """wake.nc: the doublet sheet behind the wing and the body, on their structured grids.
 
-What the wake diagnostics (``tbem-wake``, docs/method.md §9) read back. Each snapshot is one
+What the wake diagnostics (``tbem-wake``, docs/method.md §10) read back. Each snapshot is one
 solved step t_n; it holds
 
 * the wake sheet as rows (shedding time, oldest first) x strips (span): node positions, mu per
@@ -14,7 +14,7 @@ solved step t_n; it holds
 Rows are aligned across snapshots: wake row k is the same material row in every snapshot that has
 it (rows shed later are NaN in earlier snapshots; ``wake_rows`` says how many are live).
 
-Which steps are kept: the last step, the step one period before it (the balances of §9 need
+Which steps are kept: the last step, the step one period before it (the balances of §10.2 need
 both ends of the last period), and every ``every`` steps if ``every`` > 0.
 """
 
@@ -135,7 +135,7 @@ def wake_dataset(snapshots: list[dict], *, case: dict, attrs: dict | None = None
               "xyz": ("xyz", ["x", "y", "z"], {"long_name": "frame A axes: x streamwise, y heave, z span"})}
     ds = xr.Dataset(data, coords=coords,
                     attrs={"tbem_version": __version__, "case": json.dumps(case),
-                           "title": "tbem wake sheet and body (docs/method.md §9)", **(attrs or {})})
+                           "title": "tbem wake sheet and body (docs/method.md §10)", **(attrs or {})})
     return ds
 
 

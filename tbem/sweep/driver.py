@@ -6,7 +6,7 @@ Nothing lost, nothing done twice:
   folder, so a record means a finished case; a re-run runs exactly the cases without a record
   (and, with ``retry_failed``, those whose record says "failed");
 * kill -9 of the driver or of a worker loses only the cases in flight: their run folders are
-  still under ``OUT/tmp/``, which the next run removes, and they have no record;
+  still under ``OUT/.sweep-tmp/``, which the next run removes, and they have no record;
 * one sweep run at a time holds ``OUT`` (an ``flock`` on ``OUT/.sweep.lock``, released by the
   kernel when the driver dies), so two drivers never run the same case into the same folder;
 * ``OUT/results.nc`` is rebuilt from the records at the end of every run, also when cases failed
@@ -91,7 +91,7 @@ def _check_out(out) -> Path:
     if out.exists() and not out.is_dir():
         raise InputError(f"{name} is invalid: it is an existing file, not a folder")
     try:
-        for sub in ("cases", "runs", "tmp"):
+        for sub in ("cases", "runs", ".sweep-tmp"):
             (out / sub).mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"{name} cannot be used: {exc.strerror or exc}") from None
@@ -139,8 +139,9 @@ def _hold(out: Path):
 
 
 def _clean_tmp(out: Path) -> None:
-    """Remove what killed runs left: run folders under tmp/ and atomic-write leftovers in cases/."""
-    for path in (out / "tmp").iterdir():
+    """Remove what killed runs left: run folders under .sweep-tmp/ (the sweep's own folder, so a
+    user's tmp/ in OUT is never touched) and atomic-write leftovers in cases/."""
+    for path in (out / ".sweep-tmp").iterdir():
         shutil.rmtree(path, ignore_errors=True) if path.is_dir() else path.unlink(missing_ok=True)
     for path in (out / "cases").glob(".*.tmp-*"):
         path.unlink(missing_ok=True)

@@ -55,22 +55,34 @@ def run_local(tasks, workers: int):
             if pool is None:
                 pool = ProcessPoolExecutor(max_workers=min(workers, len(pending) + len(in_flight)),
                                            mp_context=context, initializer=init_worker, initargs=(os.getpid(),))
+            broken = False
             while pending and len(in_flight) < workers:
                 task = pending.popleft()
-                tries[task["hash"]] += 1
-                in_flight[pool.submit(run_point, task)] = task
-            done, _ = wait(in_flight, return_when=FIRST_COMPLETED)
-            broken = False
-            for future in done:
-                task = in_flight.pop(future)
-                try:
-                    yield task, future.result(), None
+                try:  # the pool may have broken since the last wait (a worker died meanwhile)
+                    future = pool.submit(run_point, task)
                 except BrokenProcessPool:
+                    pending.appendleft(task)
                     broken = True
-                    in_flight[future] = task  # handled with the others in flight below
-                except Exception as exc:  # the worker could not even report (e.g. its record write failed)
-                    yield task, None, f"{type(exc).__name__}: {exc}"
+                    break
+                tries[task["hash"]] += 1
+                in_flight[future] = task
+            if not broken:
+                done, _ = wait(in_flight, return_when=FIRST_COMPLETED)
+                for future in done:
+                    task = in_flight.pop(future)
+                    try:
+                        yield task, future.result(), None
+                    except BrokenProcessPool:
+                        broken = True
+                        in_flight[future] = task  # handled with the others in flight below
+                    except Exception as exc:  # the worker could not even report (e.g. its record write failed)
+                        yield task, None, f"{type(exc).__name__}: {exc}"
             if broken:
+                # Cases that finished before the pool broke are results (their records are written),
+                # not losses: CPython marks a pool broken before it fails the pending futures.
+                for future in [f for f in in_flight if f.done() and not f.cancelled()]:
+                    if future.exception() is None:
+                        yield in_flight.pop(future), future.result(), None
                 # A worker died: the pool kills the others, so every case in flight is lost with it.
                 lost = list(in_flight.values())
                 in_flight.clear()
@@ -110,6 +122,13 @@ def run_dask(tasks, client):
     """Run ``tasks`` on the workers of a dask.distributed ``client``; yield ``(task, record, lost_reason)``."""
     from distributed import as_completed
 
+    # One Taichi runtime per process, driven by one thread: a worker with more threads would run
+    # two cases' ti.init and kernels at once in one process.
+    threads = {address: w.get("nthreads", 1) for address, w in client.scheduler_info().get("workers", {}).items()}
+    many = {a: n for a, n in threads.items() if n != 1}
+    if many:
+        raise InputError(f"dask workers {sorted(many)} have nthreads = {sorted(set(many.values()))}: tbem needs one "
+                         "thread per worker process (dask worker ADDRESS --nthreads 1 --nworkers N)")
     run = uuid.uuid4().hex[:8]
     futures = {client.submit(run_point, task, pure=False, key=f"tbem-sweep-{task['hash']}-{run}"): task
                for task in tasks}

@@ -5,7 +5,7 @@ Layout of a sweep's output folder ``OUT``::
     cases/<hash>.json   the record of a finished case: status "ok" or "failed", the error, the
                         figures, the wall time, the axis values, the tbem version and the case
     runs/<hash>/        the run folder of an ok case (summary.json, history.nc, wake.nc)
-    tmp/                run folders being written (moved into runs/ whole when complete)
+    .sweep-tmp/         run folders being written (moved into runs/ whole when complete)
     results.nc          the sweep's Dataset, rebuilt from the records (tbem.sweep.dataset)
 
 A record is written atomically and only after its run folder is complete, so a record always

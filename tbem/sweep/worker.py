@@ -8,11 +8,11 @@ process runs case after case.
 
 Order of the writes, each atomic, so that a kill at any moment leaves no half-finished result:
 
-1. the run folder is written under ``OUT/tmp/`` (:func:`tbem.run_case`);
+1. the run folder is written under ``OUT/.sweep-tmp/`` (:func:`tbem.run_case`);
 2. it is renamed to ``OUT/runs/<hash>`` whole;
 3. the record ``OUT/cases/<hash>.json`` is written (:func:`tbem.sweep.records.write_record`).
 
-A killed worker leaves at most a folder under ``OUT/tmp/``, which the next sweep run removes.
+A killed worker leaves at most a folder under ``OUT/.sweep-tmp/``, which the next sweep run removes.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ import shutil
 import signal
 import sys
 import time
+import traceback
 import uuid
 from pathlib import Path
 
@@ -30,6 +31,8 @@ from tbem.config import Case
 from tbem.io.run_output import run_case
 from tbem.kernels import init
 from tbem.sweep.records import make_record, owns, run_path, write_record
+from tbem.unsteady import SimulationDiverged
+from tbem.validation import InputError
 
 #: Linux prctl option: the signal a process gets when its parent dies.
 _PR_SET_PDEATHSIG = 1
@@ -75,13 +78,15 @@ def run_point(task: dict) -> dict:
     init(threads=1)  # the local pool's initialiser did it already; a dask worker does it here, once
     out = Path(task["out"])
     digest = task["hash"]
-    tmp = out / "tmp" / f"{digest}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+    tmp = out / ".sweep-tmp" / f"{digest}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
     t0 = time.perf_counter()
     summary, error = None, None
     try:
         summary = run_case(Case.from_dict(task["case"]), tmp)
-    except Exception as exc:  # any failure of the case is its result, and the sweep goes on
+    except (SimulationDiverged, InputError) as exc:  # the case's own failure: its message says it all
         error = f"{type(exc).__name__}: {exc}"
+    except Exception as exc:  # anything else may be a tbem bug: keep the traceback in the record
+        error = f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"
     record = make_record(digest, task["case"], task["axes"], wall_s=time.perf_counter() - t0, summary=summary,
                          error=error)
     if not owns(out, task["token"]):
