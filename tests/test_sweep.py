@@ -380,3 +380,32 @@ def test_a_sweep_over_a_string_axis_still_ends_cleanly_without_a_chart(tmp_path,
     assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--workers", "2"]) == 0
     assert "chart" not in capsys.readouterr().out
     assert not (tmp_path / "out" / "results.png").exists()
+
+
+def crash_or_record(task):
+    """Stand-in worker function (spawned workers import it from this module): the task named
+    "crash" kills its process, the others return an ok record."""
+    import os as _os
+    import time as _time
+
+    if task["hash"] == "crash":
+        _time.sleep(0.2)
+        _os._exit(3)
+    _time.sleep(0.5)
+    return {"hash": task["hash"], "status": "ok"}
+
+
+def test_a_case_that_kills_its_worker_alone_is_recorded_failed_and_the_others_finish(tmp_path):
+    from tbem.sweep.executors import run_local
+    from tbem.sweep.records import LOCK_NAME
+
+    (tmp_path / "cases").mkdir()
+    (tmp_path / LOCK_NAME).write_text(json.dumps({"token": "t"}))
+    tasks = [{"hash": h, "case": {}, "axes": {"k": i}, "out": str(tmp_path), "token": "t"}
+             for i, h in enumerate(["crash", "b", "c"])]
+    results = {task["hash"]: (record, reason) for task, record, reason in run_local(tasks, 2, crash_or_record)}
+    assert set(results) == {"crash", "b", "c"}
+    assert results["b"][0]["status"] == "ok" and results["c"][0]["status"] == "ok"
+    record, reason = results["crash"]
+    assert reason is None and record["status"] == "failed" and "died 2 times" in record["error"]
+    assert json.loads((tmp_path / "cases" / "crash.json").read_text())["status"] == "failed"

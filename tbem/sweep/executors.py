@@ -9,7 +9,9 @@ crashed); a lost case has no record and the next sweep run runs it again.
   process that may hold a Taichi runtime), one Taichi thread each, reused from case to case. No
   more cases are handed out than there are workers, so the cases in flight are exactly the ones
   running. When a worker dies, the pool is broken and the cases in flight are lost: each is
-  given one more try in a fresh pool (the other worker's case died only because the pool did).
+  given one more try in a fresh pool, alone (the other worker's case may have died only because
+  the pool did). A case whose worker dies again while it runs alone is the cause: it is recorded
+  as failed (the driver writes its record), so a resume does not run it forever.
 * :func:`run_dask`: every task is submitted to a dask.distributed ``Client`` at once (``pure=False``:
   each is run, never taken from a cache); the scheduler spreads them over its workers and
   re-runs the task of a worker that died (``distributed.scheduler.allowed-failures`` times).
@@ -24,6 +26,9 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 import multiprocessing
 
+from pathlib import Path
+
+from tbem.sweep.records import make_record, owns, write_record
 from tbem.sweep.worker import init_worker, run_point
 from tbem.validation import InputError, require_int
 
@@ -42,12 +47,16 @@ def _stop(pool: ProcessPoolExecutor) -> None:
         process.join(5)
 
 
-def run_local(tasks, workers: int):
-    """Run ``tasks`` on ``workers`` local worker processes; yield ``(task, record, lost_reason)``."""
+def run_local(tasks, workers: int, function=run_point):
+    """Run ``tasks`` on ``workers`` local worker processes; yield ``(task, record, lost_reason)``.
+
+    ``function`` is what each worker runs on a task (:func:`run_point`; tests pass a stand-in,
+    importable by the spawned workers)."""
     workers = require_int("workers", workers, minimum=1)
     context = multiprocessing.get_context("spawn")
     pending = collections.deque(tasks)
     tries = collections.Counter()
+    suspects: set = set()  # cases in flight when a worker died: their next try runs alone
     in_flight: dict = {}
     pool = None
     try:
@@ -57,15 +66,19 @@ def run_local(tasks, workers: int):
                                            mp_context=context, initializer=init_worker, initargs=(os.getpid(),))
             broken = False
             while pending and len(in_flight) < workers:
+                if pending[0]["hash"] in suspects and in_flight:
+                    break  # a suspect runs alone: then a second death names it
                 task = pending.popleft()
                 try:  # the pool may have broken since the last wait (a worker died meanwhile)
-                    future = pool.submit(run_point, task)
+                    future = pool.submit(function, task)
                 except BrokenProcessPool:
                     pending.appendleft(task)
                     broken = True
                     break
                 tries[task["hash"]] += 1
                 in_flight[future] = task
+                if task["hash"] in suspects:
+                    break
             if not broken:
                 done, _ = wait(in_flight, return_when=FIRST_COMPLETED)
                 for future in done:
@@ -88,9 +101,21 @@ def run_local(tasks, workers: int):
                 in_flight.clear()
                 _stop(pool)
                 pool = None
+                alone = len(lost) == 1
                 for task in reversed(lost):
                     if tries[task["hash"]] < LOCAL_TRIES:
                         pending.appendleft(task)
+                        suspects.add(task["hash"])
+                    elif alone:  # it ran alone and its worker died again: the case is the cause
+                        reason = (f"its worker process died {LOCAL_TRIES} times while running it, the last time "
+                                  "alone (killed, out of memory, or a crash in the case)")
+                        record = make_record(task["hash"], task["case"], task["axes"], wall_s=0.0,
+                                             error=reason)
+                        if owns(Path(task["out"]), task["token"]):
+                            write_record(task["out"], record)
+                            yield task, record, None
+                        else:
+                            yield task, None, reason
                     else:
                         yield task, None, (f"its worker process died {LOCAL_TRIES} times while running it (killed, "
                                            "out of memory, or a crash)")
