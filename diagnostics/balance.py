@@ -40,7 +40,8 @@ def impulses(snapshot, density: float) -> tuple[np.ndarray, np.ndarray]:
     return body, wake
 
 
-def kinetic_energy(snapshot, density: float, core_radius: float, *, fast_wake: str = "auto") -> dict:
+def kinetic_energy(snapshot, density: float, core_radius: float, *, core_model: str = "vatistas",
+                   fast_wake: str = "auto") -> dict:
     """E = E_B + E_W of a snapshot [J] (module docstring); needs :func:`tbem.init`."""
     import tbem
 
@@ -50,7 +51,8 @@ def kinetic_energy(snapshot, density: float, core_radius: float, *, fast_wake: s
     points = snapshot.wake_centroid.reshape(-1, 3)
     u = tbem.perturbation_velocity(points, body_nodes=snapshot.body_nodes, body_mu=snapshot.body_mu,
                                    body_sigma=snapshot.body_sigma, wake_nodes=snapshot.wake_nodes,
-                                   wake_mu=snapshot.wake_mu, core_radius=core_radius, fast_wake=fast_wake)
+                                   wake_mu=snapshot.wake_mu, core_radius=core_radius, core_model=core_model,
+                                   fast_wake=fast_wake)
     un = np.einsum("nk,nk->n", u, snapshot.wake_vector_area.reshape(-1, 3))  # (u . n_W) A
     wake = -0.5 * density * float(np.sum(snapshot.wake_mu.reshape(-1) * un))
     return {"body": body, "wake": wake, "total": body + wake}
@@ -98,8 +100,9 @@ def balance(run, *, fast_wake: str = "auto") -> dict:
     thrust_pressure = _interval_mean(run.history, "T", a.t, b.t)
     power = _interval_mean(run.history, "P_in", a.t, b.t)
     core = float(run.attrs["core_radius"])
-    e_a = kinetic_energy(a, rho, core, fast_wake=fast_wake)
-    e_b = kinetic_energy(b, rho, core, fast_wake=fast_wake)
+    model = str(run.attrs.get("core_model", "vatistas"))  # runs written before the key: Vatistas
+    e_a = kinetic_energy(a, rho, core, core_model=model, fast_wake=fast_wake)
+    e_b = kinetic_energy(b, rho, core, core_model=model, fast_wake=fast_wake)
     e_rate = (e_b["total"] - e_a["total"]) / dt
     left = power - thrust_pressure * U
     impulse_gap = (thrust_impulse - thrust_pressure) / max(abs(thrust_pressure), 1e-300)

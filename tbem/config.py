@@ -57,6 +57,8 @@ WAKE_MODELS = ("free", "prescribed")
 SYMMETRY_MODES = ("auto", "off")
 #: numerics.fast_wake: the hierarchical far field of the wake evaluations (docs/method.md §5.7).
 FAST_WAKE_MODES = ("auto", "on", "off")
+#: numerics.core_model: the vortex core of the roll-up (tbem.kernels.core; docs/method.md §5.4).
+CORE_MODEL_CHOICES = ("vatistas", "rosenhead")
 
 
 @dataclass(frozen=True)
@@ -199,7 +201,8 @@ class NumericsConfig:
     edge the wake's linear strength is resolved by constant sub-rows no longer than 1/R of their
     distance from the trailing edge (docs/method.md §4). ``mid_span_symmetry`` ("auto" | "off")
     solves half of a mirror-symmetric case (§5.6); ``fast_wake`` ("auto" | "on" | "off") evaluates
-    the wake's far field with the treecode (§5.7; "auto": above a measured size)."""
+    the wake's far field with the treecode (§5.7; "auto": above a measured size); ``core_model``
+    ("vatistas", the default, or "rosenhead") regularises the roll-up's vortex segments (§5.4)."""
 
     chordwise: int = 20
     spanwise: int = 16
@@ -211,6 +214,7 @@ class NumericsConfig:
     spanwise_spacing: str = "cosine"
     mid_span_symmetry: str = "auto"
     fast_wake: str = "auto"
+    core_model: str | None = None  # None: "vatistas" (kept out of to_dict, so case hashes stay)
 
     def __post_init__(self):
         require_int("numerics.chordwise", self.chordwise, minimum=4)
@@ -228,6 +232,9 @@ class NumericsConfig:
         require_choice("numerics.mid_span_symmetry", self.mid_span_symmetry, SYMMETRY_MODES)
         require_text("numerics.fast_wake", self.fast_wake)
         require_choice("numerics.fast_wake", self.fast_wake, FAST_WAKE_MODES)
+        if self.core_model is not None:
+            require_text("numerics.core_model", self.core_model)
+            require_choice("numerics.core_model", self.core_model, CORE_MODEL_CHOICES)
 
 
 @dataclass(frozen=True)
@@ -257,6 +264,11 @@ class Case:
     def reduced_frequency(self) -> float:
         """k = omega c / (2 U). [-]"""
         return math.pi * self.frequency * self.wing.chord / self.flow.speed
+
+    @property
+    def core_model(self) -> str:
+        """The roll-up's vortex core model (default "vatistas", order 2; docs/method.md §5.4)."""
+        return self.numerics.core_model or "vatistas"
 
     @property
     def core_radius(self) -> float:

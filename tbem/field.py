@@ -39,7 +39,8 @@ def _sheets(body_nodes, body_mu, body_sigma, wake_nodes, wake_mu):
 
 
 def perturbation_velocity(points, *, body_nodes=None, body_mu=None, body_sigma=None, wake_nodes=None, wake_mu=None,
-                          core_radius: float = 0.0, fast_wake: str = "auto", backend: str = "taichi") -> np.ndarray:
+                          core_radius: float = 0.0, core_model: str = "vatistas", fast_wake: str = "auto",
+                          backend: str = "taichi") -> np.ndarray:
     """grad phi at ``points`` (M, 3) [m/s], frame A, the onset flow U e_x not included.
 
     Parameters
@@ -55,14 +56,16 @@ def perturbation_velocity(points, *, body_nodes=None, body_mu=None, body_sigma=N
     wake_mu : array_like of shape (R, N_s), optional
         Wake doublet strength per panel. [m²/s]
     core_radius : float
-        Vatistas (n = 2) core of the doublet rings, as in the roll-up (wake.nc ``core_radius``). [m]
+        Core radius of the doublet rings, as in the roll-up (wake.nc ``core_radius``). [m]
+    core_model : {"vatistas", "rosenhead"}
+        The core (wake.nc ``core_model``; Vatistas of order 2, or Rosenhead-Moore).
     fast_wake : {"auto", "on", "off"}
         As ``numerics.fast_wake``.
     backend : {"taichi", "numpy"}
         Kernel backend.
     """
     pts = as_points(points)
-    core = VortexCore(float(core_radius), "vatistas", 2.0) if core_radius else NO_CORE
+    core = VortexCore(float(core_radius), core_model, 2.0) if core_radius else NO_CORE
     doublets, sources = _sheets(body_nodes, body_mu, body_sigma, wake_nodes, wake_mu)
     return evaluator_for(fast_wake, backend, core).velocity(pts, doublets, sources)
 

@@ -130,6 +130,7 @@ def summary(sim) -> dict:
         "periodicity_error": periodicity,
         "period_mean_thrust": [float(x) for x in sim.period_thrusts()],
         "core_radius": case.core_radius,
+        "core_model": case.core_model,
         "wake_resolution": case.numerics.wake_resolution,
         "mid_span_symmetry": case.numerics.mid_span_symmetry,
         "solved_half_span": sim.symmetric,
@@ -199,6 +200,7 @@ def wake_attributes(sim) -> dict:
             "span": float(case.wing.span), "heave_amplitude": float(case.heave.amplitude),
             "frequency": float(case.frequency), "dt": float(sim.dt),
             "steps_per_period": int(case.numerics.steps_per_period), "core_radius": float(case.core_radius),
+            "core_model": case.core_model,
             "fast_wake": case.numerics.fast_wake, "wake": case.numerics.wake, "pitch_law": case.pitch.law,
             "units": "SI: density kg/m3, speed m/s, chord span heave_amplitude core_radius m, frequency Hz, dt s"}
 

@@ -160,7 +160,7 @@ class Simulation:
         self.heave = heave_from_case(case, self.num_steps * self.dt, self.dt)
         self.pitch_law = PITCH_LAWS[case.pitch.law].from_case(case, self.heave)
         self.motion = motion
-        self.core = VortexCore(case.core_radius, "vatistas", 2.0)
+        self.core = VortexCore(case.core_radius, case.core_model, 2.0)  # the order 2 is Vatistas's only
         self.free_wake = nm.wake == "free"
         self.wake_evaluator = wake_evaluator or evaluator_for(nm.fast_wake, backend, self.core, far_field=far_field)
         # The newest panel's sub-rows seen from a collocation point are merged where they end within

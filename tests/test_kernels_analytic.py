@@ -219,3 +219,49 @@ def test_vortex_cores(kernels):
     # On the segment line the regularised velocity is zero, not NaN.
     on_line = k.segment_velocity(np.array([[0.0, 0.0, 0.3]]), start, end, [1.0], core=VortexCore(rc))
     assert np.all(on_line == 0.0)
+
+
+def _ring(centre, normal, radius, m=12):
+    n = np.asarray(normal, float) / np.linalg.norm(normal)
+    e1 = np.cross(n, [0.3, 0.5, 0.8])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n, e1)
+    t = np.linspace(0.0, 2.0 * np.pi, m + 1)
+    pts = np.asarray(centre, float) + radius * (np.outer(np.cos(t), e1) + np.outer(np.sin(t), e2))
+    return pts[:-1], pts[1:]
+
+
+def _force_on(a, b, kernels, core, order=16):
+    """sum over a's segments of int u_b x dl (Gauss-Legendre): the force on ring a per rho Gamma_a Gamma_b."""
+    x, w = np.polynomial.legendre.leggauss(order)
+    s, w = 0.5 * (x + 1.0), 0.5 * w
+    force = np.zeros(3)
+    for a0, a1 in zip(*a):
+        u = kernels.segment_velocity(a0 + np.outer(s, a1 - a0), b[0], b[1], np.ones(len(b[0])), core=core)
+        force += (w[:, None] * np.cross(u, a1 - a0)).sum(axis=0)
+    return force
+
+
+def test_rosenhead_moore_core_keeps_newtons_third_law_between_vortex_rings(kernels):
+    """Two closed rings closer than a few core radii: with the Rosenhead-Moore segment law (the
+    exact integral of the radial kernel (|x - y|² + r_c²)^(-3/2)) the mutual forces cancel, so a
+    vortex system conserves its impulse; the perpendicular-distance cores (Vatistas, Rankine) break
+    the symmetry by several per cent here (measured 3.7%), which is the impulse the free wake's
+    older rows gain (docs/method.md §10.4)."""
+    a = _ring([0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 0.5)
+    b = _ring([0.1, 0.05, 0.06], [0.2, 0.1, 1.0], 0.45)
+    k = kernels["taichi"]
+    rm = VortexCore(0.05, "rosenhead")
+    f_ab, f_ba = _force_on(a, b, k, rm), _force_on(b, a, k, rm)
+    assert np.linalg.norm(f_ab + f_ba) < 1e-8 * np.linalg.norm(f_ab)  # quadrature error (measured 1e-9)
+    va = VortexCore(0.05, "vatistas", 2.0)
+    f_ab, f_ba = _force_on(a, b, k, va), _force_on(b, a, k, va)
+    assert np.linalg.norm(f_ab + f_ba) > 1e-2 * np.linalg.norm(f_ab)
+
+
+def test_rosenhead_moore_core_is_the_singular_law_far_from_the_segment(kernels):
+    k = kernels["taichi"]
+    pts = np.array([[0.3, 2.0, 0.1], [-1.0, 0.5, 3.0]])
+    far = k.segment_velocity(pts, [[0.0, 0.0, 0.0]], [[1.0, 0.0, 0.0]], [1.0], core=VortexCore(1e-4, "rosenhead"))
+    bare = k.segment_velocity(pts, [[0.0, 0.0, 0.0]], [[1.0, 0.0, 0.0]], [1.0], core=VortexCore(0.0, "none"))
+    np.testing.assert_allclose(far, bare, rtol=1e-7)

@@ -48,7 +48,7 @@ def test_sum_parity(kernels, sample, name, far):
 
 @pytest.mark.parametrize(
     "core", [VortexCore(0.0, "none"), VortexCore(0.05), VortexCore(0.05, exponent=1.0),
-             VortexCore(0.05, exponent=3.5), VortexCore(0.05, "rankine")]
+             VortexCore(0.05, exponent=3.5), VortexCore(0.05, "rankine"), VortexCore(0.05, "rosenhead")]
 )
 @pytest.mark.parametrize("far", [None, 3.0])
 def test_ring_velocity_parity(kernels, sample, core, far):
@@ -58,7 +58,8 @@ def test_ring_velocity_parity(kernels, sample, core, far):
     assert_parity(a, b)
 
 
-@pytest.mark.parametrize("core", [VortexCore(0.0, "none"), VortexCore(0.1), VortexCore(0.1, "rankine")])
+@pytest.mark.parametrize("core", [VortexCore(0.0, "none"), VortexCore(0.1), VortexCore(0.1, "rankine"),
+                                  VortexCore(0.1, "rosenhead")])
 def test_segment_velocity_parity(kernels, sample, core):
     panels, points, strengths = sample
     starts, ends = panels.corners[:, 0], panels.corners[:, 2]

@@ -7,6 +7,11 @@ regularised as
   [Vatistas, Kozel & Mih 1991]; ``n = 1`` is the Scully core, ``n = 2`` the default, and
   ``n -> inf`` tends to the Rankine core;
 * Rankine: ``|r1 x r2|²`` -> ``max(|r1 x r2|², (r_c |r0|)²)``, solid-body rotation inside r_c;
+* Rosenhead-Moore: ``|r1 x r2|²`` -> ``|r1 x r2|² + (r_c |r0|)²`` and ``|r_i|`` ->
+  ``sqrt(|r_i|² + r_c²)``: the exact integral along the segment of the radial kernel
+  ``(|x - y|² + r_c²)^(-3/2)`` [Rosenhead 1930; Moore 1972], so two segments' mutual velocities
+  depend on their separations only and a closed vortex system exerts no net force on itself
+  (the perpendicular-distance cores above break that symmetry);
 * none: the singular law (a point on the segment line gets zero velocity).
 
 ``|r1 x r2| / |r0|`` is the distance of the point from the segment line, so ``r_c`` is a
@@ -18,7 +23,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-CORE_MODELS = {"none": 0, "vatistas": 1, "rankine": 2}
+CORE_MODELS = {"none": 0, "vatistas": 1, "rankine": 2, "rosenhead": 3}
 
 
 @dataclass(frozen=True)

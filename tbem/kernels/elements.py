@@ -162,6 +162,16 @@ def source_quad_velocity(p: vec3, q1: vec3, q2: vec3, q3: vec3, q4: vec3, n: vec
 
 
 @ti.func
+def _inv_core(r2: ti.f64, core_radius: ti.f64, core_model: ti.template()) -> ti.f64:
+    """1/|r| of a corner, or 1/sqrt(|r|² + r_c²) for the Rosenhead-Moore core (model 3), whose
+    segment law is then the exact integral of the radial kernel (|x - y|² + r_c²)^(-3/2)."""
+    inv = _inv(ti.sqrt(r2))
+    if ti.static(core_model == 3):
+        inv = 1.0 / ti.sqrt(r2 + core_radius * core_radius)
+    return inv
+
+
+@ti.func
 def _core_denominator(cross2: ti.f64, r02: ti.f64, core_radius: ti.f64, core_model: ti.template(),
                       core_exponent: ti.f64) -> ti.f64:
     """``|r1 x r2|²`` regularised by the core model (compile-time choice; docs/method.md §5.4)."""
@@ -179,6 +189,8 @@ def _core_denominator(cross2: ti.f64, r02: ti.f64, core_radius: ti.f64, core_mod
                 den = big * ti.pow(1.0 + ti.pow(ti.min(cross2, c2) / big, core_exponent), 1.0 / core_exponent)
     elif ti.static(core_model == 2):  # Rankine
         den = ti.max(cross2, core_radius * core_radius * r02)
+    elif ti.static(core_model == 3):  # Rosenhead-Moore (with the regularised corner distances)
+        den = cross2 + core_radius * core_radius * r02
     return den
 
 
@@ -209,11 +221,12 @@ def vortex_segment_velocity(p: vec3, xa: vec3, xb: vec3, core_radius: ti.f64, co
     """Velocity at p of a straight vortex segment a->b of unit circulation (Biot-Savart). [1/m]
 
     Core models (:mod:`tbem.kernels.core`): 0 none, 1 Vatistas of order ``core_exponent``,
-    2 Rankine.
+    2 Rankine, 3 Rosenhead-Moore.
     """
     ra = p - xa
     rb = p - xb
-    return segment_velocity_rel(ra, rb, _inv(ra.norm()), _inv(rb.norm()), core_radius, core_model, core_exponent)
+    return segment_velocity_rel(ra, rb, _inv_core(ra.dot(ra), core_radius, core_model),
+                                _inv_core(rb.dot(rb), core_radius, core_model), core_radius, core_model, core_exponent)
 
 
 @ti.func
@@ -229,7 +242,10 @@ def doublet_quad_velocity(p: vec3, x1: vec3, x2: vec3, x3: vec3, x4: vec3, core_
     r2 = p - x2
     r3 = p - x3
     r4 = p - x4
-    i1, i2, i3, i4 = _inv(r1.norm()), _inv(r2.norm()), _inv(r3.norm()), _inv(r4.norm())
+    i1 = _inv_core(r1.dot(r1), core_radius, core_model)
+    i2 = _inv_core(r2.dot(r2), core_radius, core_model)
+    i3 = _inv_core(r3.dot(r3), core_radius, core_model)
+    i4 = _inv_core(r4.dot(r4), core_radius, core_model)
     u = segment_velocity_rel(r1, r2, i1, i2, core_radius, core_model, core_exponent)
     u += segment_velocity_rel(r2, r3, i2, i3, core_radius, core_model, core_exponent)
     u += segment_velocity_rel(r3, r4, i3, i4, core_radius, core_model, core_exponent)

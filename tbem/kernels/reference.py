@@ -136,7 +136,16 @@ def _core_denominator(cross2, r02, core: VortexCore):
             return np.where(big > 0.0, big * (1.0 + (small / np.where(big > 0, big, 1.0)) ** nexp) ** (1.0 / nexp), 0.0)
     if code == 2:
         return np.maximum(cross2, c2)
+    if code == 3:
+        return cross2 + c2
     return cross2
+
+
+def _inv_core(r2, core: VortexCore):
+    """1/|r|, or 1/sqrt(|r|² + r_c²) for the Rosenhead-Moore core (twin of elements._inv_core)."""
+    if core.code == 3:
+        return 1.0 / np.sqrt(r2 + core.radius**2)
+    return _inv(np.sqrt(r2))
 
 
 def _segment_rel(ra, rb, ia, ib, core: VortexCore):
@@ -154,7 +163,7 @@ def _segment_rel(ra, rb, ia, ib, core: VortexCore):
 
 def _doublet_u(p, table, core: VortexCore):
     r, lengths = _corner_offsets(p, table, ROW_CORNERS)
-    inv = [_inv(length) for length in lengths]
+    inv = [_inv_core(length * length, core) for length in lengths]
     u = (0.0, 0.0, 0.0)
     for e in range(4):
         s = _segment_rel(r[e], r[(e + 1) % 4], inv[e], inv[(e + 1) % 4], core)
@@ -292,7 +301,7 @@ def segment_velocity(points, starts, ends, gamma, *, core: VortexCore = NO_CORE)
 
     def evaluate(p):
         ra, rb = _rel(p, seg, 0), _rel(p, seg, 3)
-        return _segment_rel(ra, rb, _inv(np.sqrt(_dot(ra, ra))), _inv(np.sqrt(_dot(rb, rb))), core)
+        return _segment_rel(ra, rb, _inv_core(_dot(ra, ra), core), _inv_core(_dot(rb, rb), core), core)
 
     return _summed(evaluate, points, gamma, True)
 
