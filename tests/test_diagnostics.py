@@ -325,3 +325,21 @@ def test_prescribed_wake_conserves_the_older_rows_impulse(tmp_path):
     i = balance(run)["impulse"]
     assert abs(i["older_rows_drift"]) < 1e-9 * abs(i["thrust_pressure"])
     assert i["thrust_impulse"] == pytest.approx(i["thrust_shed"], rel=1e-9)
+
+
+@pytest.mark.slow
+def test_impulse_route_closes_with_the_reciprocal_core_at_the_converged_mesh(tmp_path):
+    """The same converged default case with the Rosenhead-Moore core (numerics.core_model): the
+    older rows' impulse no longer drifts (measured +18.7 N against +148 N with Vatistas), so the
+    strict impulse route, every row, closes: measured +1.61% of the pressure thrust (the issue's
+    bar: 3%), and C_T within 0.05% of the Vatistas run's 0.21368."""
+    case = tmp_path / "converged_rm.toml"
+    case.write_text("[numerics]\nchordwise = 48\nspanwise = 30\nsteps_per_period = 80\nperiods = 4\n"
+                    "core_model = \"rosenhead\"\n")
+    out = tmp_path / "run"
+    assert tbem_main(["run", str(case), "--out", str(out), "--quiet", "--vtk-every", "0"]) == 0
+    run = open_run(out)
+    i = balance(run)["impulse"]
+    assert abs(i["relative_gap"]) < 0.03
+    assert abs(i["older_rows_drift"]) < 0.05 * i["thrust_pressure"]
+    assert run.summary["C_T"] == pytest.approx(0.21368, rel=5e-4)
