@@ -78,6 +78,8 @@ def _mtimes(out):
     ("mode = \"zip\"\n" + TINY_TOML + "[axes]\nheave.strouhal = [0.2]\n", "mode = 'zip' is unknown"),
     (TINY_TOML + "[axes]\nheave.strouhal = [0.2]\n[quick.axes]\n\"heave.amplitude\" = [1.0]\n",
      "[quick.axes]: 'heave.amplitude' is not an axis of the sweep"),
+    (TINY_TOML + "[axes]\nheave.strouhal = [0.2]\n[quick.numerics]\nchordwise = 2\n",
+     "[quick.numerics]: numerics.chordwise = 2 is invalid"),
     ("base = \"missing.toml\"\n[axes]\nheave.strouhal = [0.2]\n", "missing.toml' does not exist"),
 ])
 def test_a_bad_sweep_file_is_a_named_error(tmp_path, text, expected):

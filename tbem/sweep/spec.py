@@ -346,6 +346,10 @@ def sweep_from_dict(data: dict, *, root=None, text: str = "", path=None, quick: 
         bad = sorted(set(quick_numerics) - keys["numerics"])
         if bad:
             raise InputError(f"unknown key(s) {bad} in [quick.numerics]: allowed keys are {sorted(keys['numerics'])}")
+        try:  # their values too, with or without --quick: a bad [quick] fails when the file is read
+            NumericsConfig(**quick_numerics)
+        except InputError as exc:
+            raise InputError(f"[quick.numerics]: {exc}") from None
         for key, values in _flatten_axes(quick_table.get("axes", {}), "[quick.axes]").items():
             if key not in axes:
                 raise InputError(f"[quick.axes]: {key!r} is not an axis of the sweep: its axes are {list(axes)}")
