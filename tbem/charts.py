@@ -5,7 +5,8 @@ The chart is drawn from a sweep's results (an xarray Dataset with a Strouhal axi
 axis, e.g. K/rho or A_max):
 
 * thick lines: C_T(x) at each St, labelled at their right end;
-* thin iso-eta lines: eta is contoured over the sweep's own parameter plane (St, x), whose
+* thin iso-eta lines (where the case is a propulsor: C_T > 0 and 0 < eta < 1): eta is
+  contoured over the sweep's own parameter plane (St, x), whose
   triangles are then drawn in the (x, C_T) plane (``matplotlib.tri``: the triangulation is taken
   from (St, x), never from (x, C_T), so a folded map cannot make wrong triangles; see
   ../shared/PLATFORM.md), labelled with their eta;
@@ -133,7 +134,11 @@ def design_chart(ds, out, *, title: str | None = None, eta_levels=None, eta: str
             ax.annotate(f"St = {s:g}", (x[ok][-1], ct[i, ok][-1]), xytext=(4, 0), textcoords="offset points",
                         fontsize=8, va="center")
     S, X = np.meshgrid(st, x, indexing="ij")
-    mapped, values, levels = _iso_eta_setup(st, x, ct, eta, eta_levels)
+    # eta is an efficiency only where the wing makes thrust and takes power: near C_T = 0 (or a
+    # windmilling state) T U / P_in runs off to any value, so those cases get no iso-eta line.
+    with np.errstate(invalid="ignore"):
+        propulsive = (ct > 0.0) & (eta > 0.0) & (eta < 1.0)
+    mapped, values, levels = _iso_eta_setup(st, x, ct, np.where(propulsive, eta, np.nan), eta_levels)
     if levels:
         cs = ax.tricontour(mapped, values, levels=levels, colors="0.35", linewidths=0.8)
         symbol = {"eta": "η", "eta_hydro": "η_hydro", "eta_heave": "η_heave"}.get(eta_name, eta_name)
