@@ -28,15 +28,10 @@ COLORMAP = "coolwarm"
 
 
 def _grid_mesh(nodes, cell_values):
-    import pyvista as pv
+    """PolyData of a structured grid with mu as cell data: tbem's own writer of the VTK files."""
+    import tbem
 
-    nodes = np.asarray(nodes, dtype=float)
-    ni, nj = nodes.shape[0] - 1, nodes.shape[1] - 1
-    idx = np.arange((ni + 1) * (nj + 1)).reshape(ni + 1, nj + 1)
-    quads = np.stack([idx[:-1, :-1], idx[:-1, 1:], idx[1:, 1:], idx[1:, :-1]], axis=-1).reshape(-1, 4)
-    mesh = pv.PolyData(nodes.reshape(-1, 3), np.hstack([np.full((len(quads), 1), 4), quads]).ravel())
-    mesh.cell_data["mu"] = np.asarray(cell_values, dtype=float).reshape(-1)
-    return mesh
+    return tbem.panel_polydata(nodes, {"mu": np.asarray(cell_values, dtype=float).reshape(-1)})
 
 
 def _scene(plotter, run, snapshot, *, view: str, clim, title: str | None, lines: bool = True, bar: bool = True):

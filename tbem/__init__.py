@@ -18,6 +18,7 @@ from tbem.field import perturbation_potential, perturbation_velocity  # noqa: E4
 from tbem.geometry.wing import rectangular_wing, wing_from_case  # noqa: E402
 from tbem.io.atomic import atomic_path, write_json, write_text  # noqa: E402
 from tbem.io.run_output import run_case  # noqa: E402
+from tbem.io.vtk import panel_polydata  # noqa: E402
 from tbem.kernels import init  # noqa: E402
 from tbem.results import history_dataset, summary  # noqa: E402
 from tbem.steady import SteadySolver  # noqa: E402
@@ -26,4 +27,4 @@ from tbem.unsteady import Simulation, SimulationDiverged  # noqa: E402
 from tbem.validation import InputError  # noqa: E402
 
 __all__ = ["Case", "atomic_path", "InputError", "Simulation", "SimulationDiverged", "StepRecord", "SteadySolver", "__version__", "default_case",
-           "history_dataset", "init", "load_case", "perturbation_potential", "perturbation_velocity", "run_case", "rectangular_wing", "summary", "wing_from_case", "write_json", "write_text"]
+           "history_dataset", "init", "load_case", "panel_polydata", "perturbation_potential", "perturbation_velocity", "run_case", "rectangular_wing", "summary", "wing_from_case", "write_json", "write_text"]

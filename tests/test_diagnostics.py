@@ -16,6 +16,15 @@ from tbem.cli import main as tbem_main
 RHO = 1000.0
 
 
+def _run(tmp_path, numerics: str, name: str = "run"):
+    """Run the default case with the given [numerics] lines into tmp_path/name; its RunFolder."""
+    case = tmp_path / f"{name}.toml"
+    case.write_text("[numerics]\n" + numerics)
+    out = tmp_path / name
+    assert tbem_main(["run", str(case), "--out", str(out), "--quiet", "--vtk-every", "0"]) == 0
+    return open_run(out)
+
+
 def flat_sheet(mu_of, rows=60, strips=60, size=4.0):
     """A flat sheet in the x-z plane (normal +y), nodes on [-size/2, size/2]², mu from mu_of(x, z)
     at the panel centroids: a Snapshot with no body."""
@@ -196,7 +205,7 @@ def test_wake_nc_records_the_case_version_and_the_last_sheet(real_run):
 def test_balances_close_on_a_short_real_run(tmp_path):
     """The built-in case (N_c 20, N_s 16, 40 steps a period, 3 periods; ~6 s). Measured: impulse
     route +4.3%, energy +4.5% of <P_in>. The bound is what this mesh allows: the pressure-
-    integrated thrust of N_c 20 is itself a few per cent high (docs/method.md RC8: 1.5-5% at
+    integrated thrust of N_c 20 is itself a few per cent high (docs/method.md §12.1: 1.5-5% at
     coarse meshes); the slow tier checks the converged mesh against the issue's 3% / 5%."""
     out = tmp_path / "default"
     assert tbem_main(["run", "--out", str(out), "--quiet", "--vtk-every", "0"]) == 0
@@ -282,11 +291,8 @@ def test_momentum_balance_closes_on_the_shed_rows_at_the_converged_mesh(tmp_path
     the strict route (all rows) is +18%, because the older rows' impulse drifts in the discrete
     roll-up (+148 N of 855 N, +98 N of it in the starting vortex's rows): the drift is reported,
     not hidden, and the shed route is what the wing's loads are checked against."""
-    case = tmp_path / "converged.toml"
-    case.write_text("[numerics]\nchordwise = 48\nspanwise = 30\nsteps_per_period = 80\nperiods = 4\n")
-    out = tmp_path / "run"
-    assert tbem_main(["run", str(case), "--out", str(out), "--quiet", "--vtk-every", "0"]) == 0
-    i = balance(open_run(out))["impulse"]
+    run = _run(tmp_path, "chordwise = 48\nspanwise = 30\nsteps_per_period = 80\nperiods = 4\n", "converged")
+    i = balance(run)["impulse"]
     assert abs(i["shed_relative_gap"]) < 0.03
     # The strict route is the shed one plus the drift (bookkeeping identity, to round-off).
     assert i["thrust_impulse"] == pytest.approx(i["thrust_shed"] + i["older_rows_drift"], rel=1e-10)
@@ -313,12 +319,8 @@ def test_correlations_of_known_monotone_and_independent_metrics():
 def test_prescribed_wake_conserves_the_older_rows_impulse(tmp_path):
     """A prescribed wake translates rigidly with U and keeps its strengths: the older rows' impulse
     must not drift at all (to round-off), which pins the split's row bookkeeping."""
-    case = tmp_path / "prescribed.toml"
-    case.write_text("[numerics]\nchordwise = 8\nspanwise = 6\nsteps_per_period = 24\nperiods = 2\n"
-                    "wake = \"prescribed\"\n")
-    out = tmp_path / "run"
-    assert tbem_main(["run", str(case), "--out", str(out), "--quiet", "--vtk-every", "0"]) == 0
-    run = open_run(out)
+    run = _run(tmp_path, "chordwise = 8\nspanwise = 6\nsteps_per_period = 24\nperiods = 2\n"
+               "wake = \"prescribed\"\n", "prescribed")
     a, b = run.period_snapshots()
     # the rows frozen at t_a are rows 0 .. R_a - 2 of both; row R_a - 1 was the newest panel at t_a
     assert b.wake_shed_time[a.num_rows - 1] == pytest.approx(a.t)
@@ -333,12 +335,8 @@ def test_impulse_route_closes_with_the_reciprocal_core_at_the_converged_mesh(tmp
     older rows' impulse no longer drifts (measured +18.7 N against +148 N with Vatistas), so the
     strict impulse route, every row, closes: measured +1.61% of the pressure thrust (the issue's
     bar: 3%), and C_T within 0.05% of the Vatistas run's 0.21368."""
-    case = tmp_path / "converged_rm.toml"
-    case.write_text("[numerics]\nchordwise = 48\nspanwise = 30\nsteps_per_period = 80\nperiods = 4\n"
-                    "core_model = \"rosenhead\"\n")
-    out = tmp_path / "run"
-    assert tbem_main(["run", str(case), "--out", str(out), "--quiet", "--vtk-every", "0"]) == 0
-    run = open_run(out)
+    run = _run(tmp_path, "chordwise = 48\nspanwise = 30\nsteps_per_period = 80\nperiods = 4\n"
+               "core_model = \"rosenhead\"\n", "converged_rm")
     i = balance(run)["impulse"]
     assert abs(i["relative_gap"]) < 0.03
     assert abs(i["older_rows_drift"]) < 0.05 * i["thrust_pressure"]
