@@ -334,6 +334,7 @@ class PassivePitchLaw(PitchLaw):
         self.state = OscillatorState(0.0, 0.0, 0.0)  # theta(0) = thetadot(0) = 0; a_0 follows the first moment
         self._started = False
         self._thetadots = [0.0]
+        self._committed: list[float] = []  # the strong coupling's last committed thetas, oldest first
         return PitchState(0.0, 0.0, 0.0)
 
     def _check(self, theta: float, t: float) -> None:
@@ -365,6 +366,13 @@ class PassivePitchLaw(PitchLaw):
             self.state = self.newmark.step(self.state, moment)
         s, dt = self.state, self.dt
         self._check(s.x, t_next - dt)
+        self._committed = (self._committed + [s.x])[-3:]
+        if len(self._committed) == 3:
+            # Quadratic extrapolation of the committed thetas: average-acceleration Newmark keeps a
+            # step-to-step sawtooth in theta'', which makes the Taylor predictor 10-100x worse
+            # (measured on the PPC s/c 4 wing). Only the number of trial solves depends on it.
+            t2, t1, t0 = self._committed
+            return self.trial(3.0 * t0 - 3.0 * t1 + t2)
         return self.trial(s.x + dt * s.v + 0.5 * dt * dt * s.a)
 
     def trial(self, theta: float) -> PitchState:

@@ -205,6 +205,7 @@ class Simulation:
         self.wake = Wake(self.num_steps, self.num_strips)
         self._mu_kutta_previous = None  # mu_K^(n-1); none before the start (zero circulation)
         self._frozen = (-1, None)  # (step, sheet): the released wake is fixed within a step
+        self._coupling_slope = None  # dg/dtheta of the strong coupling's residual at the last step
         self.n = 0
         self._mu_history: list[np.ndarray] = []
         n_t = self.num_steps
@@ -376,7 +377,11 @@ class Simulation:
         trial = law.trial(x0)
         result, sheet = self._solve(self.state_at(t, trial))
         g0 = law.response(result.loads.pitch_moment) - x0
-        x1, iterations = x0 + g0, 1
+        # The residual's slope changes little from step to step (it is set by the added inertia
+        # over the structural one, -1 - I_a/I'), so the last step's secant slope makes the first
+        # correction a Newton step: 3 trial solves a step instead of 5 on the light PPC wing.
+        slope = self._coupling_slope
+        x1, iterations = (x0 - g0 / slope if slope else x0 + g0), 1
         while abs(g0) >= tol:
             if iterations >= MAX_COUPLING_ITERATIONS:
                 raise SimulationDiverged(
@@ -391,7 +396,12 @@ class Simulation:
                 g0 = g1
                 break
             # Secant on the residual g(x) = N(M(x)) - x, nearly linear in x (docs/method.md §7).
-            x_next = x1 - g1 * (x1 - x0) / (g1 - g0) if g1 != g0 else x1 + g1
+            if g1 != g0 and x1 != x0:
+                slope = (g1 - g0) / (x1 - x0)
+                self._coupling_slope = slope
+                x_next = x1 - g1 / slope
+            else:
+                x_next = x1 + g1
             x0, g0, x1 = x1, g1, x_next
         self.pitch_state = trial
         return result, sheet, iterations

@@ -95,9 +95,12 @@ def test_strong_coupling_closes_the_pitch_energy_balance(strong_80):
 
 def test_strong_coupling_converges_in_a_few_trial_solves(strong_80):
     """The residual theta -> Newmark(M(theta)) - theta is nearly linear, so the secant iteration
-    reaches |d theta| < 1e-10 rad in a few solves: measured mean 3.5, at most 4, at 80 steps."""
+    reaches |d theta| < 1e-10 rad in a few solves. The quadratic predictor and the previous step's
+    slope bring the mean to 3.53 (at most 4) at 80 steps; the Taylor predictor with a fixed-point
+    first correction took 3.9, which the bound 3.75 rejects."""
     sim, s = strong_80
     assert s["pitch"]["coupling_iterations_max"] <= 6
+    assert s["pitch"]["coupling_iterations_mean"] < 3.75, s["pitch"]["coupling_iterations_mean"]
     assert np.all(sim.history["coupling_iterations"][1:] >= 2)  # the check of convergence costs a solve
 
 
