@@ -59,6 +59,7 @@ def _rings(args) -> int:
         _print_json({"run": str(run.path), "case": run.label, "step": snap.step, "t": snap.t,
                      "rings": [r.to_dict() for r in analysis.rings], "incomplete_regions": analysis.incomplete,
                      "fragments": analysis.fragments, "tip_circulation": analysis.tip_circulation,
+                     "tip_vortex_spacing": analysis.tip_vortex_spacing,
                      "wavelength": analysis.wavelength, "spacings": analysis.spacings,
                      "last_period": run_metrics(run) if args.step in (None, -1) else None,
                      "tbem_version": run.summary.get("tbem_version")})
@@ -77,6 +78,8 @@ def _rings(args) -> int:
           f"starting vortex), {analysis.fragments} fragments")
     print(f"  wavelength lambda/c = {_fmt(lam / c if lam else None)}, lambda f/U = {_fmt(lam * f / U if lam else None)}; "
           f"tip-vortex circulation Gamma_tip/(Uc) = {analysis.tip_circulation / (U * c):.4f}")
+    print(f"  tip-vortex spacing b'/s = {analysis.tip_vortex_spacing / run.span:.4f} (centroids of the half spans' "
+          "trailing vorticity; pi/4 = 0.785 for an elliptic load on a flat sheet)")
     print("  angles in deg; jet: of the impulse from +x (0 = straight downstream); tilt: of the ring plane "
           "from the cross-stream plane; kappa = |I| / (rho Gamma |A|)")
     return EXIT_OK

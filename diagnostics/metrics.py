@@ -24,8 +24,10 @@ RING_METRICS = {
     "wavelength": ("wake wavelength lambda f / U (1: rings convect at U)", "-"),
 }
 #: Reported beside the ring metrics but not correlated: for rings that span the whole sheet the
-#: tip vortices carry the mid-span circulation (Kelvin), so Gamma_tip equals Gamma to round-off.
-EXTRA_METRICS = {"tip_circulation": ("tip-vortex circulation Gamma_tip / (U c)", "-")}
+#: tip vortices carry the mid-span circulation (Kelvin), so Gamma_tip equals Gamma to round-off;
+#: where the tip vortices sit is the distinct tip number, b'/s (pi/4 for an elliptic load).
+EXTRA_METRICS = {"tip_circulation": ("tip-vortex circulation Gamma_tip / (U c)", "-"),
+                 "tip_vortex_spacing": ("tip-vortex spacing b'/s, centroids of the half spans' trailing vorticity", "-")}
 #: Performance figures the metrics are compared with. eta is on the hydrodynamic input power for
 #: every law (the summary's eta is on the heave power for a free, passive pitch), so that runs of
 #: both laws are compared on one definition.
@@ -59,4 +61,5 @@ def run_metrics(run) -> dict:
                                         "formation_number", "impulse_share")})
     out["wavelength"] = analysis.wavelength * f / U if analysis.wavelength else np.nan
     out["tip_circulation"] = analysis.tip_circulation / (U * c)
+    out["tip_vortex_spacing"] = analysis.tip_vortex_spacing / run.span
     return out

@@ -157,6 +157,13 @@ class RingAnalysis:
     tip_circulation : float
         Amplitude of the mid-span |mu_w| over the rows of the last period: the trailing
         circulation of one half span, which the tip vortex carries once the sheet rolls up. [m²/s]
+    tip_vortex_spacing : float
+        b', the spanwise distance between the centroids of the two half spans' trailing
+        vorticity, on the row of that amplitude, with the nodes where they are now: [m]
+        b' = sum_j mu_j dz_j / mu_mid (summation by parts of sum_k gamma_k |z_k|, the streamwise
+        segments' jumps gamma_k = mu_(k-1) - mu_k). pi/4 of the span for an elliptic load on a
+        flat sheet, s for a uniform one; more than pi/4 for a rectangular wing's fuller load, and
+        less as the sheet rolls up and the tips move inboard.
     wavelength : float or None
         Streamwise distance between successive rings of one sign (mean), or None. [m]
     spacings : list of float
@@ -169,6 +176,7 @@ class RingAnalysis:
     tip_circulation: float
     wavelength: float | None
     spacings: list
+    tip_vortex_spacing: float = float("nan")
 
     def last_period(self, count: int = 2) -> list:
         """The ``count`` youngest complete rings (one period holds two)."""
@@ -190,7 +198,7 @@ def find_rings(snapshot, density: float, period: float) -> RingAnalysis:
     mu = snapshot.wake_mu
     R = mu.shape[0]
     if R < 3:
-        return RingAnalysis([], 0, 0, 0.0, None, [])
+        return RingAnalysis([], 0, 0, 0.0, None, [], float("nan"))
     peak = float(np.max(np.abs(mu)))
     rings, incomplete, fragments = [], 0, 0
     for mask in regions(mu):
@@ -215,8 +223,14 @@ def find_rings(snapshot, density: float, period: float) -> RingAnalysis:
     recent = shed > t_end - period + half_step  # one period of rows, robust to round-off in the times
     mid = mu.shape[1] // 2
     middle = mu[:, mid] if mu.shape[1] % 2 else 0.5 * (mu[:, mid - 1] + mu[:, mid])
-    tip = float(np.max(np.abs(middle[recent]))) if np.any(recent) else 0.0
-    return RingAnalysis(rings, incomplete, fragments, tip, wavelength, spacings)
+    tip, spacing = 0.0, float("nan")
+    if np.any(recent):
+        row = int(np.flatnonzero(recent)[np.argmax(np.abs(middle[recent]))])
+        tip = float(abs(middle[row]))
+        z = 0.5 * (snapshot.wake_nodes[row, :, 2] + snapshot.wake_nodes[row + 1, :, 2])  # the row's node columns
+        if tip > 0.0:
+            spacing = abs(float(np.sum(mu[row] * np.diff(z)) / middle[row]))  # abs: the strips may run along -z
+    return RingAnalysis(rings, incomplete, fragments, tip, wavelength, spacings, spacing)
 
 
 def vortex_lines(snapshot, levels=None) -> list[tuple[float, np.ndarray]]:

@@ -112,6 +112,11 @@ class RunFolder:
         return float(self.wake.attrs["chord"])
 
     @property
+    def span(self) -> float:
+        """s. [m]"""
+        return float(self.wake.attrs["span"])
+
+    @property
     def period(self) -> float:
         """T_p = 1/f. [s]"""
         return 1.0 / float(self.wake.attrs["frequency"])

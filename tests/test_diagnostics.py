@@ -74,6 +74,25 @@ def test_truncated_gaussian_ring_has_the_analytic_coherence_below_one():
     assert ring.coherence == pytest.approx(kappa, rel=0.01)
 
 
+def test_tip_vortex_spacing_of_an_elliptic_load_is_pi_over_four():
+    """Trailing vorticity of an elliptic spanwise load mu = mu0 sqrt(1 - (2z/s)²) on a flat sheet:
+    the centroids of the two halves are pi/4 s apart; the circulation of each half is mu0 (the
+    sheet's rows sample sin(pi x / 2) at its crest).
+    Discretisation: mu at 120 strip centroids, whose sqrt profile near the tips costs ~0.1%."""
+    span, mu0 = 4.0, 0.8
+    snap = flat_sheet(lambda x, z: mu0 * np.sin(np.pi * x / 2.0) * np.sqrt(np.clip(1 - (2 * z / span)**2, 0, None)),
+                      rows=40, strips=120, size=span)
+    analysis = find_rings(snap, RHO, period=1e9)
+    assert analysis.tip_vortex_spacing / span == pytest.approx(np.pi / 4, rel=3e-3)
+    crest = np.max(np.abs(np.sin(np.pi * snap.wake_centroid[:, 0, 0] / 2.0)))  # the rows' sample of the crest
+    mid = np.sqrt(1 - (2 * snap.wake_centroid[0, 60, 2] / span)**2)  # the two middle strips, 1/240 s off mid-span
+    assert analysis.tip_circulation == pytest.approx(mu0 * crest * mid, rel=1e-12)
+    # A uniform load has all its trailing vorticity at the edges: b' = s.
+    flat = find_rings(flat_sheet(lambda x, z: np.sin(np.pi * x / 2.0) + 0 * z, rows=40, strips=30, size=span),
+                      RHO, period=1e9)
+    assert flat.tip_vortex_spacing == pytest.approx(span, rel=1e-12)
+
+
 def test_sign_regions_and_fragments():
     """Alternating bands (4 wavelengths along the rows) are separate rings; the regions at the
     first and last rows are incomplete; one flipped panel is a fragment, not a ring."""
@@ -150,10 +169,14 @@ def real_run(tmp_path_factory):
 def test_metrics_are_invariant_under_translation_and_mirror_consistent(real_run):
     run = open_run(real_run)
     snap = run.snapshot()
-    base = find_rings(snap, RHO, run.period).rings
-    shifted = find_rings(_moved(snap, shift=np.array([3.0, -2.0, 5.0])), RHO, run.period).rings
+    base = find_rings(snap, RHO, run.period)
+    shifted = find_rings(_moved(snap, shift=np.array([3.0, -2.0, 5.0])), RHO, run.period)
     mirror_z = np.diag([1.0, 1.0, -1.0])
-    mirrored = find_rings(_moved(snap, mirror_z), RHO, run.period).rings
+    mirrored = find_rings(_moved(snap, mirror_z), RHO, run.period)
+    for name in ("tip_circulation", "tip_vortex_spacing"):
+        assert getattr(shifted, name) == pytest.approx(getattr(base, name), rel=1e-12)
+        assert getattr(mirrored, name) == pytest.approx(getattr(base, name), rel=1e-12)
+    base, shifted, mirrored = base.rings, shifted.rings, mirrored.rings
     assert len(base) == len(shifted) == len(mirrored) >= 3
     for a, b, m in zip(base, shifted, mirrored):
         for name in ("circulation", "radius", "coherence", "jet_angle_deg", "tilt_deg", "sheet_length"):
