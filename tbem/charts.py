@@ -168,3 +168,51 @@ def design_chart(ds, out, *, title: str | None = None, eta_levels=None, eta: str
         paths.append(path)
     plt.close(fig)
     return paths
+
+
+def chart_summary(ds, *, eta: str = "eta") -> list[str]:
+    """What a chart shows, in lines of text: the case counts, the wall time, the best efficiency
+    (both definitions, where the law has two) and the C_T range at each Strouhal number.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        Sweep results with C_T, eta, status (and periodicity_error, wall_s) over (St, x).
+    eta : {"eta", "eta_hydro", "eta_heave"}
+        The efficiency whose maximum is located first.
+    """
+    st_dim, x_dim = chart_axes(ds)
+    key = _key(ds, x_dim)
+    name = {"pitch.stiffness_over_density": "K/rho", "pitch.a_max_deg": "A", "pitch.amplitude_deg": "theta0"}.get(key, key)
+
+    def grid(var):
+        return ds[var].transpose(st_dim, x_dim).values
+
+    st, x = np.asarray(ds[st_dim].values, float), np.asarray(ds[x_dim].values, float)
+    ct = grid("C_T").astype(float)
+    status = grid("status") if "status" in ds else np.full(ct.shape, "ok")
+    periodic = grid("periodicity_error").astype(float) if "periodicity_error" in ds else np.zeros(ct.shape)
+    ok = status == "ok"
+    lines = [f"cases: {ct.size}: {int(ok.sum())} ok, {int((status == 'failed').sum())} failed, "
+             f"{int((status == 'missing').sum())} missing; {int((ok & (periodic > PERIODIC_TOLERANCE)).sum())} "
+             f"not periodic within {100 * PERIODIC_TOLERANCE:g}%"]
+    if "wall_s" in ds:
+        wall = grid("wall_s").astype(float)[ok]
+        if wall.size:
+            lines.append(f"wall time of the cases: {wall.sum():.0f} s in all, {np.median(wall):.1f} s median a case "
+                         f"({wall.min():.1f}-{wall.max():.1f} s, on one worker each)")
+    for var in dict.fromkeys([eta, "eta", "eta_hydro", "eta_heave"]):
+        if var not in ds:
+            continue
+        e = grid(var).astype(float)
+        with np.errstate(invalid="ignore"):
+            valid = ok & (ct > 0.0) & np.isfinite(e) & (e > 0.0) & (e < 1.0)
+        if valid.any():
+            i, j = np.unravel_index(np.argmax(np.where(valid, e, -np.inf)), e.shape)
+            lines.append(f"largest {var}: {e[i, j]:.3f} at St {st[i]:g}, {name} {x[j]:g} (C_T {ct[i, j]:.3f})")
+    for i, s in enumerate(st):
+        row = np.where(ok[i], ct[i], np.nan)
+        if np.isfinite(row).any():
+            lines.append(f"St {s:g}: C_T {np.nanmin(row):.3f} to {np.nanmax(row):.3f} over {name} "
+                         f"{x[np.isfinite(row)].min():g}-{x[np.isfinite(row)].max():g}")
+    return lines

@@ -584,7 +584,10 @@ def _run_sweep(args) -> int:
         print(f"  {label:<{width}}  {value}")
     chart = _sweep_chart(args.out / "results.nc")
     if chart:
-        print(f"  chart      {chart[0]} (and .svg; redraw with tbem chart)")
+        paths, lines = chart
+        print(f"  chart      {paths[0]} (and .svg; redraw with tbem chart)")
+        for line in lines:
+            print(f"             {line}")
     if status["failed"]:
         print("  --retry-failed runs the failed cases again")
     if status["missing"]:
@@ -593,10 +596,11 @@ def _run_sweep(args) -> int:
 
 
 def _sweep_chart(results: Path):
-    """The design chart beside a sweep's results.nc when its axes are St and one more (else None)."""
+    """The design chart beside a sweep's results.nc and its summary lines, when its axes are St and
+    one more (else None)."""
     import xarray as xr
 
-    from tbem.charts import chart_axes, design_chart
+    from tbem.charts import chart_axes, chart_summary, design_chart
 
     if not results.is_file():
         return None
@@ -606,7 +610,7 @@ def _sweep_chart(results: Path):
         return None
     try:
         chart_axes(ds)
-        return design_chart(ds, results.with_suffix(".png"))
+        return design_chart(ds, results.with_suffix(".png")), chart_summary(ds)
     except ValueError:  # axes that make no chart (not St and one numeric axis): the results stand alone
         return None
 
@@ -630,7 +634,7 @@ def _add_chart(sub) -> None:
 def _run_chart(args) -> int:
     import xarray as xr
 
-    from tbem.charts import design_chart
+    from tbem.charts import chart_summary, design_chart
 
     if not args.results.is_file():
         raise InputError(f"RESULTS = {str(args.results)!r} is not a file: give the results.nc of a tbem sweep")
@@ -646,6 +650,8 @@ def _run_chart(args) -> int:
     except ValueError as exc:
         raise InputError(f"RESULTS = {str(args.results)!r}: {exc}") from None
     print(f"wrote {paths[0]} and {paths[1]}")
+    for line in chart_summary(ds, eta=args.eta):
+        print(f"  {line}")
     return EXIT_OK
 
 

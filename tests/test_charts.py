@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from tbem.charts import chart_axes, design_chart, iso_eta_lines
+from tbem.charts import chart_axes, chart_summary, design_chart, iso_eta_lines
 from tbem.cli import main
 
 
@@ -54,6 +54,19 @@ def test_chart_writes_png_and_svg_and_marks_failed_and_aperiodic_points(tmp_path
     assert "failed (1)" in svg and "not periodic" in svg and "St = 0.5" in svg and "η = " in svg
 
 
+def test_chart_summary_counts_the_cases_and_locates_the_best_efficiency():
+    """eta = 0.9 - 0.5 St peaks at the lowest St; the failed case (St 0.5, K/rho 1) has no C_T and
+    the St 0.2 row's last case is not periodic."""
+    ds = _dataset(*synthetic())
+    ds["wall_s"] = (("heave__strouhal", "pitch__k"), np.full(ds["C_T"].shape, 10.0))
+    lines = chart_summary(ds)
+    assert lines[0] == "cases: 20: 19 ok, 1 failed, 0 missing; 1 not periodic within 1%"
+    assert lines[1].startswith("wall time of the cases: 190 s in all, 10.0 s median a case")
+    assert lines[2] == "largest eta: 0.800 at St 0.2, K/rho 1 (C_T 0.450)"
+    assert lines[3] == "St 0.2: C_T 0.450 to 1.200 over K/rho 1-16"
+    assert lines[-1] == "St 0.5: C_T 1.100 to 1.800 over K/rho 2-16"  # the failed K/rho 1 is left out
+
+
 def test_chart_needs_a_strouhal_axis_and_one_more(tmp_path):
     ds = _dataset(*synthetic()).rename({"heave__strouhal": "wing__span"})
     ds["wing__span"].attrs["key"] = "wing.span"
@@ -70,6 +83,7 @@ def test_cli_chart_redraws_from_results_nc(tmp_path, capsys):
     _dataset(*synthetic()).to_netcdf(path, engine="h5netcdf")
     assert main(["chart", str(path), "--out", str(tmp_path / "fig.png")]) == 0
     assert (tmp_path / "fig.png").stat().st_size > 10_000 and (tmp_path / "fig.svg").is_file()
+    assert "largest eta: 0.800 at St 0.2, K/rho 1" in capsys.readouterr().out
 
 
 def test_cli_plot_draws_the_histories_of_a_run(tmp_path):
