@@ -363,6 +363,24 @@ def test_case_hash_is_pinned():
     assert case_hash(case) == "2d8aacb8e4c3ec4a"
 
 
+def test_a_heave_series_enters_the_hash_by_its_content_not_its_path(tmp_path):
+    """The same series in two folders is one case (a moved sweep resumes); an edited one is not."""
+    text = "t,h\n" + "\n".join(f"{0.1 * k:.3f},{np.sin(0.1 * k):.12g}" for k in range(400))
+    paths = []
+    for name in ("a", "b"):
+        (tmp_path / name).mkdir()
+        paths.append(tmp_path / name / "bow.csv")
+        paths[-1].write_text(text)
+
+    def case(path):
+        return Case.from_dict({"heave": {"series": str(path), "period": 6.0, "amplitude": 1.0}})
+
+    assert case(paths[0]).to_dict() != case(paths[1]).to_dict()
+    assert case_hash(case(paths[0])) == case_hash(case(paths[1]))
+    paths[1].write_text(text + "\n40.000,0.5")
+    assert case_hash(case(paths[0])) != case_hash(case(paths[1]))
+
+
 def test_dask_workers_with_more_than_one_thread_are_refused(tmp_path):
     distributed = pytest.importorskip("distributed")
     from tbem.validation import InputError

@@ -75,9 +75,16 @@ def case_hash(case) -> str:
     ----------
     case : tbem.config.Case or dict
         The case, or its ``to_dict()`` (every key, defaults filled in and the numerics included,
-        so the same physics on another mesh is another case).
+        so the same physics on another mesh is another case). A ``heave.series`` file is hashed
+        by its content.
     """
     data = case if isinstance(case, dict) else case.to_dict()
+    series = data.get("heave", {}).get("series")
+    if series is not None and Path(series).is_file():
+        # A measured heave series enters by its content, not its path: the sweep folder may move
+        # (the path is absolute) and an edited file is another case.
+        content = hashlib.sha256(Path(series).read_bytes()).hexdigest()
+        data = {**data, "heave": {**data["heave"], "series": f"sha256:{content}"}}
     return hashlib.sha256(canonical_json(data).encode("utf-8")).hexdigest()[:HASH_LENGTH]
 
 
