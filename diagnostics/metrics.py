@@ -22,12 +22,12 @@ RING_METRICS = {
     "formation_number": ("formation-time analogue L / D", "-"),
     "impulse_share": ("2 f I_x / <T>, the rings' share of the thrust", "-"),
     "wavelength": ("wake wavelength lambda f / U (1: rings convect at U)", "-"),
+    "tip_vortex_spacing": ("tip-vortex spacing b'/s, centroids of the half spans' trailing vorticity", "-"),
 }
 #: Reported beside the ring metrics but not correlated: for rings that span the whole sheet the
 #: tip vortices carry the mid-span circulation (Kelvin), so Gamma_tip equals Gamma to round-off;
-#: where the tip vortices sit is the distinct tip number, b'/s (pi/4 for an elliptic load).
-EXTRA_METRICS = {"tip_circulation": ("tip-vortex circulation Gamma_tip / (U c)", "-"),
-                 "tip_vortex_spacing": ("tip-vortex spacing b'/s, centroids of the half spans' trailing vorticity", "-")}
+#: where the tip vortices sit is the distinct tip number, b'/s (a ring metric above).
+EXTRA_METRICS = {"tip_circulation": ("tip-vortex circulation Gamma_tip / (U c)", "-")}
 #: Performance figures the metrics are compared with. eta is on the hydrodynamic input power for
 #: every law (the summary's eta is on the heave power for a free, passive pitch), so that runs of
 #: both laws are compared on one definition.
