@@ -250,6 +250,9 @@ def test_run_refuses_an_old_run_folder_unless_overwrite(tiny, tmp_path, capsys):
     assert sorted(p.name for p in out.iterdir()) == ["history.nc", "notes.txt", "summary.json", "vtk", "wake.nc"]
     assert sorted(p.name for p in (out / "vtk").iterdir()) == ["camera.pvsm"]
     assert (out / "notes.txt").read_text() == "mine"
+    fresh = tmp_path / "fresh"
+    assert main(["run", str(tiny), "--out", str(fresh), "--quiet", "--vtk-every", "0"]) == 0
+    assert sorted(p.name for p in fresh.iterdir()) == ["history.nc", "summary.json", "wake.nc"]  # no empty vtk/
     # History files and summaries alone also count as an earlier run's.
     (out / "vtk" / "camera.pvsm").unlink()
     (out / "summary.json").unlink()

@@ -40,3 +40,29 @@ def test_atomic_write_leaves_old_file_on_failure(tmp_path):
             raise RuntimeError("interrupted")
     assert json.loads(target.read_text()) == {"ok": 1}
     assert [p.name for p in tmp_path.iterdir()] == ["summary.json"]
+
+
+def test_atomic_write_flushes_the_data_before_the_rename(tmp_path, monkeypatch):
+    """fsync of the temporary file, then os.replace, then fsync of the folder (a machine crash
+    after the rename must not leave an empty file under the target's name)."""
+    import os
+
+    events = []
+    real_fsync, real_replace, real_open = os.fsync, os.replace, os.open
+    opened = {}
+
+    def fake_open(path, flags, *args):
+        fd = real_open(path, flags, *args)
+        opened[fd] = str(path)
+        return fd
+
+    monkeypatch.setattr(os, "open", fake_open)
+    monkeypatch.setattr(os, "fsync", lambda fd: (events.append(("fsync", opened.get(fd))), real_fsync(fd)))
+    monkeypatch.setattr(os, "replace", lambda a, b: (events.append(("replace", str(b))), real_replace(a, b)))
+    target = tmp_path / "summary.json"
+    write_json(target, {"C_T": 0.2})
+    kinds = [k for k, _ in events]
+    assert kinds == ["fsync", "replace", "fsync"]
+    assert events[0][1] != str(target) and events[0][1].endswith(".json")  # the temporary file
+    assert events[2][1] == str(tmp_path)
+    assert json.loads(target.read_text()) == {"C_T": 0.2}

@@ -3,7 +3,9 @@
 Each writer produces a temporary file in the destination folder and renames it over the target
 with :func:`os.replace` (atomic on POSIX and Windows for paths on one file system). An
 interrupted run therefore leaves either the previous complete file or none, plus at most a
-``*.tmp-*`` leftover that no reader opens.
+``*.tmp-*`` leftover that no reader opens. The data are flushed to the disk (fsync) before the
+rename, and the folder after it, so that a crash of the machine cannot leave a renamed but
+empty file either.
 
 The files get the permissions any new file of the process gets (``0o666`` less the umask, e.g.
 0644), not the private 0600 of :func:`tempfile.mkstemp`.
@@ -32,6 +34,20 @@ def current_umask() -> int:
     return old
 
 
+def _fsync(path) -> None:
+    """Flush a file's (or a folder's) data to the disk, where the OS allows it."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:  # e.g. folders on Windows
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike):
     """Yield a temporary path next to ``path`` (same suffix); rename it onto ``path`` on success.
@@ -46,7 +62,9 @@ def atomic_path(path: str | os.PathLike):
     try:
         yield Path(tmp)
         os.chmod(tmp, 0o666 & ~current_umask())
+        _fsync(tmp)  # the data on disk before the rename names it: a crash cannot leave an empty target
         os.replace(tmp, target)
+        _fsync(target.parent)  # and the rename itself
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)

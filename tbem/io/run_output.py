@@ -92,7 +92,7 @@ class RunWriter:
         self.vtk_every = int(vtk_every)
         self.num_steps = int(num_steps)
         self.meta = {"tbem_version": __version__, "case": json.dumps(case)}
-        self.vtk_dir.mkdir(parents=True, exist_ok=True)
+        self.out_dir.mkdir(parents=True, exist_ok=True)  # vtk/ only once a snapshot is written
         (self.out_dir / "summary.json").unlink(missing_ok=True)
         self.body_entries: list[tuple[float, str]] = []
         self.wake_entries: list[tuple[float, str]] = []
