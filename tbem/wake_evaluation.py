@@ -175,8 +175,10 @@ class TreeEvaluator(WakeEvaluator):
             if hit is None or hit[0] is not s.panels or hit[1] is not s.strength:
                 tree = s.tree or self._trees.get(("tree", id(s.panels)), (None, None, None))[2]
                 if tree is None or tree.panels is not s.panels:
-                    tree = PanelTree.build(s.panels, s.grid_shapes(), self.leaf_size)
-                mom = tree.charge_moments(s.strength) if kind == "charge" else tree.dipole_moments(s.strength)
+                    tree = PanelTree.build(s.panels, s.grid_shapes(), self.leaf_size,
+                                           second_moments=self.kernels.second_area_moments)
+                mom = (self.kernels.charge_moments(tree, s.strength) if kind == "charge"
+                       else self.kernels.dipole_moments(tree, s.strength))
                 hit = (s.panels, s.strength, tree, mom)
             cache[key] = hit
             cache[("tree", id(s.panels))] = (s.panels, None, hit[2])

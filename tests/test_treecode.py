@@ -69,6 +69,24 @@ def test_moments_equal_their_definitions():
         np.testing.assert_allclose(ch[4:13, k], W.ravel(), rtol=1e-10, atol=1e-13)
 
 
+def test_taichi_moments_match_their_numpy_reference(kernels):
+    """The Taichi climb (serial, reverse pre-order) against the NumPy levels: a forest of two
+    grids with uneven leaves; only the summation order differs."""
+    from tbem.kernels import tree_moments
+
+    _, panels, mu = rolled_sheet(31, 9)
+    tree = PanelTree.build(panels, [(17, 9), (14, 9)], leaf_size=5)
+    for taichi_form, numpy_form in ((tree_moments.dipole_moments, tree.dipole_moments),
+                                    (tree_moments.charge_moments, tree.charge_moments)):
+        a, b = taichi_form(tree, mu), numpy_form(mu)
+        assert a.shape == b.shape
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-14 * np.max(np.abs(b)))
+    J = _second_area_moments(panels)
+    np.testing.assert_allclose(tree_moments.second_area_moments(panels), J, rtol=1e-12, atol=1e-14 * np.abs(J).max())
+    fast = PanelTree.build(panels, [(17, 9), (14, 9)], leaf_size=5, second_moments=tree_moments.second_area_moments)
+    np.testing.assert_allclose(fast._J, tree._J, rtol=1e-12, atol=1e-14 * np.abs(J).max())
+
+
 def test_second_area_moment_of_a_square():
     s = 0.7
     corners = np.array([[[0, 0, 0], [s, 0, 0], [s, s, 0], [0, s, 0]]], dtype=float)

@@ -167,7 +167,8 @@ class PanelTree:
         return self.nodes.shape[1]
 
     @classmethod
-    def build(cls, panels: PanelSet, grids=None, leaf_size: int = LEAF_SIZE) -> "PanelTree":
+    def build(cls, panels: PanelSet, grids=None, leaf_size: int = LEAF_SIZE, *,
+              second_moments=None) -> "PanelTree":
         """Build the forest of ``panels``, consecutive structured grids of (rows, cols) panels.
 
         Parameters
@@ -178,6 +179,10 @@ class PanelTree:
             The grids' shapes, summing to N; None takes the panels as one (N x 1) grid.
         leaf_size : int
             Most panels per leaf.
+        second_moments : callable or None
+            ``f(panels) -> (N, 3, 3)``, the panels' second area moments; None: the NumPy
+            :func:`_second_area_moments` (the Taichi evaluators pass
+            :func:`tbem.kernels.tree_moments.second_area_moments`).
         """
         n = panels.num_panels
         grids = [(n, 1)] if grids is None else [(int(r), int(c)) for r, c in grids if r * c > 0]
@@ -227,7 +232,7 @@ class PanelTree:
                 radius[parent[at]] = np.maximum(radius[parent[at]], bound)
         geometry = np.ascontiguousarray(np.concatenate([centre.T, (radius ** 2)[None]]))
         delta = cen - centre[leaf_of]
-        J = _second_area_moments(panels)[perm]
+        J = (second_moments or _second_area_moments)(panels)[perm]
         return cls(panels, perm, nodes, geometry, depth, parent, delta, leaf_of, J)
 
     @classmethod

@@ -149,3 +149,20 @@ def tree_source_velocity(points, tree: PanelTree, sigma, *, theta: float, moment
     sigma = as_strengths(sigma, tree.panels.num_panels, "sigma")
     mom = tree.charge_moments(sigma) if moments is None else moments
     return _tree_sum(points, tree, sigma, mom, theta, _charge_velocity, ref._source_u, True)
+
+
+def dipole_moments(tree: PanelTree, mu) -> np.ndarray:
+    """NumPy twin of :func:`tbem.kernels.tree_moments.dipole_moments` (the tree's own moments)."""
+    return tree.dipole_moments(mu)
+
+
+def charge_moments(tree: PanelTree, sigma) -> np.ndarray:
+    """NumPy twin of :func:`tbem.kernels.tree_moments.charge_moments` (the tree's own moments)."""
+    return tree.charge_moments(sigma)
+
+
+def second_area_moments(panels) -> np.ndarray:
+    """NumPy twin of :func:`tbem.kernels.tree_moments.second_area_moments`."""
+    from tbem.kernels.tree import _second_area_moments
+
+    return _second_area_moments(panels)
