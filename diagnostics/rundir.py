@@ -111,6 +111,15 @@ class RunFolder:
     def chord(self) -> float:
         return float(self.wake.attrs["chord"])
 
+    def case_value(self, key: str):
+        """The value of a dotted case key (``heave.strouhal``) in the run's recorded case."""
+        value = self.summary.get("case", {})
+        for part in key.split("."):
+            if not isinstance(value, dict) or part not in value:
+                raise RunFolderError(f"--within = {key!r}: {self.path} records no such case key")
+            value = value[part]
+        return value
+
     @property
     def span(self) -> float:
         """s. [m]"""

@@ -273,6 +273,12 @@ def test_cli_rings_balance_compare_correlate(real_run, tmp_path, capsys):
     assert wake_main(["correlate", str(sweep), "--out", str(out)]) == 0
     assert (out / "correlations.csv").read_text().startswith("metric,performance,runs")
     assert (out / "correlations.png").stat().st_size > 10_000
+    capsys.readouterr()
+    assert wake_main(["correlate", str(sweep), "--out", str(out), "--within", "heave.strouhal"]) == 0
+    assert "within groups of equal heave.strouhal" in capsys.readouterr().out
+    assert (out / "correlations.csv").read_text().splitlines()[0].endswith(",groups")
+    assert wake_main(["correlate", str(sweep), "--out", str(out), "--within", "heave.colour"]) == 2
+    assert "'heave.colour'" in capsys.readouterr().err
 
 
 def test_cli_names_what_is_missing(tmp_path, real_run, capsys):
@@ -337,6 +343,38 @@ def test_correlations_of_known_monotone_and_independent_metrics():
     assert table[("circulation", "C_T")]["spearman_p"] < 1e-6
     assert table[("radius", "C_T")]["spearman_p"] > 1e-3  # noise is not a correlation
     assert table[("coherence", "C_T")]["runs"] == 0 and np.isnan(table[("coherence", "C_T")]["spearman"])
+
+
+def test_correlations_within_groups_remove_what_the_groups_share():
+    """Simpson's paradox: within each St group eta rises with R, but the groups with larger R
+    have lower eta, so the pooled rank correlation is negative and the within-group one +1.
+    The within-group Pearson r equals the partial correlation of the group-centred values, with
+    n - g - 1 degrees of freedom (checked against scipy.stats.pearsonr's p for the same r)."""
+    from scipy import stats
+
+    from diagnostics.correlate import correlations
+
+    rows = []
+    for g, (r0, e0) in enumerate(((1.0, 0.9), (2.0, 0.6), (3.0, 0.3))):
+        for k in range(5):
+            rows.append({"label": "passive pitch", "group": 0.2 + 0.1 * g, "radius": r0 + 0.1 * k,
+                         "eta": e0 + 0.01 * k + 0.002 * k**2, "C_T": 0.1 * g + 0.001 * k})
+    rows.append({"label": "passive pitch", "group": 0.9, "radius": 9.0, "eta": 0.1, "C_T": 1.0})  # a lone run: left out
+    pooled = {(e["metric"], e["performance"]): e for e in correlations(rows[:-1])}
+    within = {(e["metric"], e["performance"]): e for e in correlations(rows, within="group")}
+    assert pooled[("radius", "eta")]["spearman"] < -0.7  # -0.79 for these groups
+    e = within[("radius", "eta")]
+    assert e["spearman"] == pytest.approx(1.0) and e["runs"] == 15 and e["groups"] == 3
+    assert 0.98 < e["pearson"] < 1.0  # the quadratic term: monotone, not linear
+    # p of r with 15 - 3 - 1 = 11 dof is that of pearsonr on 13 points with the same r.
+    x = np.arange(13.0)
+    y = x + np.random.default_rng(0).normal(0, 4.0, 13)
+    r13 = stats.pearsonr(x, y)
+    rows = [{"label": "a", "group": 0, "radius": float(a), "eta": float(b), "C_T": 0.0} for a, b in zip(x, y)]
+    e = {(t["metric"], t["performance"]): t for t in correlations(rows, within="group")}[("radius", "eta")]
+    assert e["pearson"] == pytest.approx(r13.statistic, rel=1e-12)
+    # one group: dof = 13 - 1 - 1 = 11 = pearsonr's n - 2
+    assert e["pearson_p"] == pytest.approx(r13.pvalue, rel=1e-9)
 
 
 def test_prescribed_wake_conserves_the_older_rows_impulse(tmp_path):
