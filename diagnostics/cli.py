@@ -6,7 +6,7 @@ Subcommands::
     tbem-wake balance RUN_DIR [--json]                 impulse and energy closures, last period
     tbem-wake picture RUN_DIR [--out wake.png] [--view V] [--step N] [--window W H] [--animate]
     tbem-wake compare RUN_A RUN_B [--out compare.png] [--json]
-    tbem-wake correlate SWEEP_DIR_OR_RUN_DIRS... [--out DIR] [--within KEY] [--json]
+    tbem-wake correlate SWEEP_DIR_OR_RUN_DIRS... [--out DIR] [--within KEY...] [--json]
 
 A folder that is not a complete run folder, or a bad option, is a named error with exit status 2;
 every file is written atomically.
@@ -190,19 +190,20 @@ def _correlate(args) -> int:
         raise RunFolderError(f"correlate needs at least 3 run folders; {args.paths} hold {len(folders)}")
     runs = [open_run(f) for f in folders]
     rows = [run_metrics(run) for run in runs]
+    within = " and ".join(args.within) if args.within else None
     if args.within:
         for run, row in zip(runs, rows):
-            row["group"] = run.case_value(args.within)
+            row["group"] = tuple(run.case_value(key) for key in args.within)
     table = correlations(rows, within="group" if args.within else None)
     out = args.out
     tbem.write_text(out / "correlations.csv", csv_text(table))
     tbem.write_text(out / "wake_metrics.csv", metrics_csv_text(rows))
-    scatter_matrix(rows, table, out / "correlations.png", within=args.within)
+    scatter_matrix(rows, table, out / "correlations.png", within=within)
     if args.json:
-        _print_json({"runs": len(rows), "within": args.within, "correlations": table, "outputs": [str(out / n) for n in
+        _print_json({"runs": len(rows), "within": args.within or None, "correlations": table, "outputs": [str(out / n) for n in
                      ("correlations.csv", "wake_metrics.csv", "correlations.png")]})
         return EXIT_OK
-    scope = f", within groups of equal {args.within} (each centred on its mean)" if args.within else ""
+    scope = f", within groups of equal {within} (each centred on its mean)" if within else ""
     print(f"{len(rows)} runs; Spearman rho (p) and Pearson r (p) of each ring metric{scope}")
     print(f"{'metric':<18} {'vs':<4} {'n':>3} {'Spearman':>9} {'p':>8} {'Pearson':>8} {'p':>8}")
     for e in table:
@@ -253,8 +254,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("correlate", help="Spearman and Pearson coefficients of ring metrics against C_T and eta")
     p.add_argument("paths", type=Path, nargs="+", help="run folders, or folders holding run folders (a sweep)")
     p.add_argument("--out", type=Path, default=Path("wake_correlations"), help="output folder")
-    p.add_argument("--within", default=None, metavar="KEY",
-                   help="correlate within groups of equal case KEY, e.g. heave.strouhal (at equal St)")
+    p.add_argument("--within", default=None, nargs="+", metavar="KEY",
+                   help="correlate within groups of equal case KEYs, e.g. heave.strouhal (at equal St) or "
+                   "heave.strouhal wing.span")
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler=_correlate)
     return parser
