@@ -10,7 +10,7 @@ axis, e.g. K/rho or A_max):
   triangles are then drawn in the (x, C_T) plane (``matplotlib.tri``: the triangulation is taken
   from (St, x), never from (x, C_T), so a folded map cannot make wrong triangles; see
   ../shared/PLATFORM.md), labelled with their eta;
-* marks: a red cross where a case failed (at the x of the case, on the lower axis), an open
+* marks: a star at the largest efficiency (among the propulsive cases), a red cross where a case failed (at the x of the case, on the lower axis), an open
   circle where a case is not periodic (period-to-period thrust change above 1%); a case not run
   yet ("missing") leaves a gap.
 
@@ -143,6 +143,11 @@ def design_chart(ds, out, *, title: str | None = None, eta_levels=None, eta: str
         cs = ax.tricontour(mapped, values, levels=levels, colors="0.35", linewidths=0.8)
         symbol = {"eta": "η", "eta_hydro": "η_hydro", "eta_heave": "η_heave"}.get(eta_name, eta_name)
         ax.clabel(cs, fmt=lambda v: f"{symbol} = {v:.2f}", fontsize=7)
+    if propulsive.any():  # the design point a user looks for first
+        i, j = np.unravel_index(np.argmax(np.where(propulsive, eta, -np.inf)), eta.shape)
+        symbol = {"eta": "η", "eta_hydro": "η_hydro", "eta_heave": "η_heave"}.get(eta_name, eta_name)
+        ax.plot([x[j]], [ct[i, j]], "*", color="tab:blue", ms=13, mec="black", mew=0.6,
+                label=f"largest {symbol}: {eta[i, j]:.3f} (St {st[i]:g})", zorder=5, clip_on=False)
     failed = status == "failed"  # "missing" (not run yet) is not a failure: no mark
     if failed.any():
         ax.plot(X[failed], np.full(failed.sum(), ax.get_ylim()[0]), "x", color="red", ms=8, mew=2,
@@ -151,11 +156,11 @@ def design_chart(ds, out, *, title: str | None = None, eta_levels=None, eta: str
     if aperiodic.any():
         ax.plot(X[aperiodic], ct[aperiodic], "o", mfc="none", mec="tab:orange", ms=9,
                 label=f"not periodic (> {100 * PERIODIC_TOLERANCE:g}% change)")
-    ax.set_xlim(x.min(), x.max() + 0.12 * np.ptp(x))  # room for the St labels
+    ax.set_xlim(x.min() - 0.02 * np.ptp(x), x.max() + 0.12 * np.ptp(x))  # room for the St labels
     ax.set_xlabel(AXIS_LABELS.get(_key(ds, x_dim), _key(ds, x_dim)))
     ax.set_ylabel("C_T on the swept area s·2h0")
     ax.grid(alpha=0.3)
-    if failed.any() or aperiodic.any():
+    if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8, loc="best")
     import textwrap
 

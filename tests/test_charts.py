@@ -52,6 +52,7 @@ def test_chart_writes_png_and_svg_and_marks_failed_and_aperiodic_points(tmp_path
     assert [p.suffix for p in paths] == [".png", ".svg"]
     svg = paths[1].read_text()
     assert "failed (1)" in svg and "not periodic" in svg and "St = 0.5" in svg and "η = " in svg
+    assert "largest η: 0.800 (St 0.2)" in svg
 
 
 def test_chart_summary_counts_the_cases_and_locates_the_best_efficiency():
