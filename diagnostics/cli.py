@@ -6,7 +6,7 @@ Subcommands::
     tbem-wake balance RUN_DIR [--json]                 impulse and energy closures, last period
     tbem-wake picture RUN_DIR [--out wake.png] [--view V] [--step N] [--window W H] [--animate]
     tbem-wake compare RUN_A RUN_B [--out compare.png] [--json]
-    tbem-wake correlate SWEEP_DIR_OR_RUN_DIRS... [--out DIR] [--within KEY...] [--json]
+    tbem-wake correlate SWEEP_DIR_OR_RUN_DIRS... [--out DIR] [--within KEY[,KEY]] [--json]
 
 A folder that is not a complete run folder, or a bad option, is a named error with exit status 2;
 every file is written atomically.
@@ -193,7 +193,9 @@ def _correlate(args) -> int:
     within = " and ".join(args.within) if args.within else None
     if args.within:
         for run, row in zip(runs, rows):
-            row["group"] = tuple(run.case_value(key) for key in args.within)
+            # Floats by their 12 significant digits: 0.3 and 0.30000000000000004 are one St.
+            row["group"] = tuple(f"{v:.12g}" if isinstance(v, float) else str(v)
+                                 for v in (run.case_value(key) for key in args.within))
     table = correlations(rows, within="group" if args.within else None)
     out = args.out
     tbem.write_text(out / "correlations.csv", csv_text(table))
@@ -254,9 +256,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("correlate", help="Spearman and Pearson coefficients of ring metrics against C_T and eta")
     p.add_argument("paths", type=Path, nargs="+", help="run folders, or folders holding run folders (a sweep)")
     p.add_argument("--out", type=Path, default=Path("wake_correlations"), help="output folder")
-    p.add_argument("--within", default=None, nargs="+", metavar="KEY",
-                   help="correlate within groups of equal case KEYs, e.g. heave.strouhal (at equal St) or "
-                   "heave.strouhal wing.span")
+    p.add_argument("--within", default=None, type=lambda text: [k for k in text.split(",") if k], metavar="KEY[,KEY]",
+                   help="correlate within groups of equal case keys, e.g. heave.strouhal (at equal St) or "
+                   "heave.strouhal,wing.span")
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler=_correlate)
     return parser

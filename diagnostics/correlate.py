@@ -51,12 +51,15 @@ def _centred(values: np.ndarray, groups: np.ndarray, ranks: bool) -> np.ndarray:
 
 def _within(x: np.ndarray, y: np.ndarray, groups: np.ndarray, ranks: bool) -> tuple[float, float]:
     """The correlation of x and y within groups (each centred on its own mean, ranks if asked),
-    and its two-sided p-value with n - g - 1 degrees of freedom (n pairs, g groups)."""
+    and its two-sided p-value with n - g - 1 degrees of freedom (n pairs, g groups): exact for the
+    Pearson partial correlation, the usual t approximation for the rank form."""
     from scipy import stats
 
     xc, yc = _centred(x, groups, ranks), _centred(y, groups, ranks)
-    if not (np.any(xc) and np.any(yc)):
-        return np.nan, np.nan
+    # Constant within every group (up to the round-off of the centring): no coefficient.
+    for c, v in ((xc, x), (yc, y)):
+        if np.sum(c**2) <= (1e-12 * max(np.max(np.abs(v)), 1e-300)) ** 2 * c.size:
+            return np.nan, np.nan
     r = float(np.clip(np.sum(xc * yc) / np.sqrt(np.sum(xc**2) * np.sum(yc**2)), -1.0, 1.0))
     dof = x.size - np.unique(groups).size - 1
     if dof < 1:

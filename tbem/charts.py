@@ -143,8 +143,9 @@ def design_chart(ds, out, *, title: str | None = None, eta_levels=None, eta: str
         cs = ax.tricontour(mapped, values, levels=levels, colors="0.35", linewidths=0.8)
         symbol = {"eta": "η", "eta_hydro": "η_hydro", "eta_heave": "η_heave"}.get(eta_name, eta_name)
         ax.clabel(cs, fmt=lambda v: f"{symbol} = {v:.2f}", fontsize=7)
-    if propulsive.any():  # the design point a user looks for first
-        i, j = np.unravel_index(np.argmax(np.where(propulsive, eta, -np.inf)), eta.shape)
+    best = propulsive & (status == "ok")  # the same cases as chart_summary's
+    if best.any():  # the design point a user looks for first
+        i, j = np.unravel_index(np.argmax(np.where(best, eta, -np.inf)), eta.shape)
         symbol = {"eta": "η", "eta_hydro": "η_hydro", "eta_heave": "η_heave"}.get(eta_name, eta_name)
         ax.plot([x[j]], [ct[i, j]], "*", color="tab:blue", ms=13, mec="black", mew=0.6,
                 label=f"largest {symbol}: {eta[i, j]:.3f} (St {st[i]:g})", zorder=5, clip_on=False)

@@ -381,7 +381,11 @@ class Simulation:
         # over the structural one, -1 - I_a/I'), so the last step's secant slope makes the first
         # correction a Newton step: 3 trial solves a step instead of 5 on the light PPC wing.
         slope = self._coupling_slope
-        x1, iterations = (x0 - g0 / slope if slope else x0 + g0), 1
+        # Physically the slope is at most about -1 (the added inertia only lowers it); a secant
+        # taken from a near-tolerance pair could be noise, so anything else falls back to a
+        # fixed-point step rather than a wild first trial.
+        usable = slope is not None and math.isfinite(slope) and slope < -0.5
+        x1, iterations = (x0 - g0 / slope if usable else x0 + g0), 1
         while abs(g0) >= tol:
             if iterations >= MAX_COUPLING_ITERATIONS:
                 raise SimulationDiverged(

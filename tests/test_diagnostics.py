@@ -358,7 +358,8 @@ def test_correlations_within_groups_remove_what_the_groups_share():
     for g, (r0, e0) in enumerate(((1.0, 0.9), (2.0, 0.6), (3.0, 0.3))):
         for k in range(5):
             rows.append({"label": "passive pitch", "group": 0.2 + 0.1 * g, "radius": r0 + 0.1 * k,
-                         "eta": e0 + 0.01 * k + 0.002 * k**2, "C_T": 0.1 * g + 0.001 * k})
+                         "eta": e0 + 0.01 * k + 0.002 * k**2, "C_T": 0.1 * g + 0.001 * k,
+                         "coherence": 0.1 * (g + 1)})  # constant within each group
     rows.append({"label": "passive pitch", "group": 0.9, "radius": 9.0, "eta": 0.1, "C_T": 1.0})  # a lone run: left out
     pooled = {(e["metric"], e["performance"]): e for e in correlations(rows[:-1])}
     within = {(e["metric"], e["performance"]): e for e in correlations(rows, within="group")}
@@ -366,6 +367,7 @@ def test_correlations_within_groups_remove_what_the_groups_share():
     e = within[("radius", "eta")]
     assert e["spearman"] == pytest.approx(1.0) and e["runs"] == 15 and e["groups"] == 3
     assert 0.98 < e["pearson"] < 1.0  # the quadratic term: monotone, not linear
+    assert np.isnan(within[("coherence", "eta")]["spearman"])  # nothing varies within a group
     # p of r with 15 - 3 - 1 = 11 dof is that of pearsonr on 13 points with the same r.
     x = np.arange(13.0)
     y = x + np.random.default_rng(0).normal(0, 4.0, 13)

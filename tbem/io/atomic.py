@@ -36,8 +36,8 @@ def current_umask() -> int:
 
 def _fsync(path) -> None:
     """Flush a file's (or a folder's) data to the disk, where the OS allows it."""
-    try:
-        fd = os.open(path, os.O_RDONLY)
+    try:  # a writable descriptor for files (Windows flushes no other), read-only for folders
+        fd = os.open(path, os.O_RDONLY if os.path.isdir(path) else os.O_RDWR)
     except OSError:  # e.g. folders on Windows
         return
     try:
