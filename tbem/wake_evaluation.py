@@ -149,12 +149,15 @@ class TreeEvaluator(WakeEvaluator):
     def __init__(self, backend: str = "taichi", core: VortexCore = NO_CORE, *, theta: float = THETA,
                  leaf_size: int = LEAF_SIZE) -> None:
         if backend == "taichi":
+            from tbem.kernels import tree_moments as moments
             from tbem.kernels import treecode as kernels
         elif backend == "numpy":
             from tbem.kernels import treecode_reference as kernels
+            moments = kernels
         else:
             get_backend(backend)  # raises the named error
         self.kernels = kernels
+        self.moments = moments  # cluster and second area moments, on the same backend
         self.core = core
         self.theta = float(theta)
         self.leaf_size = int(leaf_size)
@@ -176,9 +179,9 @@ class TreeEvaluator(WakeEvaluator):
                 tree = s.tree or self._trees.get(("tree", id(s.panels)), (None, None, None))[2]
                 if tree is None or tree.panels is not s.panels:
                     tree = PanelTree.build(s.panels, s.grid_shapes(), self.leaf_size,
-                                           second_moments=self.kernels.second_area_moments)
-                mom = (self.kernels.charge_moments(tree, s.strength) if kind == "charge"
-                       else self.kernels.dipole_moments(tree, s.strength))
+                                           second_moments=self.moments.second_area_moments)
+                mom = (self.moments.charge_moments(tree, s.strength) if kind == "charge"
+                       else self.moments.dipole_moments(tree, s.strength))
                 hit = (s.panels, s.strength, tree, mom)
             cache[key] = hit
             cache[("tree", id(s.panels))] = (s.panels, None, hit[2])

@@ -18,7 +18,7 @@ LAYERS = {
     1: ["tbem.kernels.influence", "tbem.kernels.reference", "tbem.kinematics", "tbem.heave", "tbem.resources",
         "tbem.geometry.airfoils", "tbem.geometry.mesh", "tbem.io.vtk", "tbem.kernels.tree", "tbem.charts",
         "tbem.plots"],
-    2: ["tbem.kernels", "tbem.kernels.treecode", "tbem.kernels.treecode_reference", "tbem.geometry.primitives", "tbem.geometry.wing", "tbem.structure",
+    2: ["tbem.kernels", "tbem.kernels.tree_moments", "tbem.kernels.treecode", "tbem.kernels.treecode_reference", "tbem.geometry.primitives", "tbem.geometry.wing", "tbem.structure",
         "tbem.surface_gradient", "tbem.morino", "tbem.records", "tbem.io.wake_output"],
     3: ["tbem.pitch_laws", "tbem.forces", "tbem.wake_evaluation"],
     4: ["tbem.config", "tbem.steady", "tbem.unsteady"],

@@ -29,7 +29,6 @@ from tbem.kernels.influence import _col, _v, nd1, nd2
 from tbem.kernels.panels import ROW_CORNERS, ROW_NORMAL, ROW_PROJECTED, as_points, as_strengths
 from tbem.kernels.tree import EXPANSION_BLEND as BLEND
 from tbem.kernels.tree import PanelTree
-from tbem.kernels.tree_moments import charge_moments, dipole_moments, second_area_moments  # noqa: F401 (the evaluators')
 
 ni1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
 ni2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
@@ -151,7 +150,7 @@ def _walk(kind, points, tree: PanelTree, strengths, name, theta, core, moments):
     out = np.zeros((pts.shape[0], 3))
     if out.size and weights.size:
         if moments is None:
-            moments = charge_moments(tree, weights) if kind == SOURCE_VELOCITY else dipole_moments(tree, weights)
+            moments = tree.charge_moments(weights) if kind == SOURCE_VELOCITY else tree.dipole_moments(weights)
         _k_tree(pts, tree.panels.table, weights, tree.perm, tree.nodes, tree.geometry, moments, theta2, kind,
                 float(core.radius), core.code, float(core.exponent), out)
     return out
