@@ -143,9 +143,9 @@ def design_chart(ds, out, *, title: str | None = None, eta_levels=None, eta: str
         cs = ax.tricontour(mapped, values, levels=levels, colors="0.35", linewidths=0.8)
         symbol = {"eta": "η", "eta_hydro": "η_hydro", "eta_heave": "η_heave"}.get(eta_name, eta_name)
         ax.clabel(cs, fmt=lambda v: f"{symbol} = {v:.2f}", fontsize=7)
-    best = propulsive & (status == "ok")  # the same cases as chart_summary's
-    if best.any():  # the design point a user looks for first
-        i, j = np.unravel_index(np.argmax(np.where(best, eta, -np.inf)), eta.shape)
+    best = best_point(ct, eta, status)
+    if best is not None:  # the design point a user looks for first
+        i, j = best
         symbol = {"eta": "η", "eta_hydro": "η_hydro", "eta_heave": "η_heave"}.get(eta_name, eta_name)
         ax.plot([x[j]], [ct[i, j]], "*", color="tab:blue", ms=13, mec="black", mew=0.6,
                 label=f"largest {symbol}: {eta[i, j]:.3f} (St {st[i]:g})", zorder=5, clip_on=False)
@@ -174,6 +174,16 @@ def design_chart(ds, out, *, title: str | None = None, eta_levels=None, eta: str
         paths.append(path)
     plt.close(fig)
     return paths
+
+
+def best_point(ct, eta, status):
+    """(i, j) of the largest efficiency among the cases that ran and propel (C_T > 0, 0 < eta < 1),
+    or None: what the chart stars and its summary reports."""
+    with np.errstate(invalid="ignore"):
+        valid = (status == "ok") & (ct > 0.0) & np.isfinite(eta) & (eta > 0.0) & (eta < 1.0)
+    if not valid.any():
+        return None
+    return np.unravel_index(np.argmax(np.where(valid, eta, -np.inf)), eta.shape)
 
 
 def chart_summary(ds, *, eta: str = "eta") -> list[str]:
@@ -211,10 +221,9 @@ def chart_summary(ds, *, eta: str = "eta") -> list[str]:
         if var not in ds:
             continue
         e = grid(var).astype(float)
-        with np.errstate(invalid="ignore"):
-            valid = ok & (ct > 0.0) & np.isfinite(e) & (e > 0.0) & (e < 1.0)
-        if valid.any():
-            i, j = np.unravel_index(np.argmax(np.where(valid, e, -np.inf)), e.shape)
+        best = best_point(ct, e, status)
+        if best is not None:
+            i, j = best
             lines.append(f"largest {var}: {e[i, j]:.3f} at St {st[i]:g}, {name} {x[j]:g} (C_T {ct[i, j]:.3f})")
     for i, s in enumerate(st):
         row = np.where(ok[i], ct[i], np.nan)

@@ -23,6 +23,21 @@ ni2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
 nd3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
 
 
+@ti.func
+def _child(nodes: ti.template(), k, side: ti.template()):
+    """Child ``side`` (0, 1) of inner node k: the next node in pre-order, then the first one's skip."""
+    ch = k + 1
+    if ti.static(side == 1):
+        ch = nodes[2, k + 1]
+    return ch
+
+
+@ti.func
+def _offset(geo: ti.template(), ch, k) -> ti.math.vec3:
+    """t = centre(child) - centre(parent), the translation of the child's moments. [m]"""
+    return ti.math.vec3(geo[0, ch] - geo[0, k], geo[1, ch] - geo[1, k], geo[2, ch] - geo[2, k])
+
+
 @ti.kernel
 def _k_dipole_moments(mu: nd1, area: nd2, normal: nd2, perm: ni1, nodes: ni2, geo: nd2, delta: nd2, J: nd3,
                       mom: nd2):
@@ -49,10 +64,8 @@ def _k_dipole_moments(mu: nd1, area: nd2, normal: nd2, perm: ni1, nodes: ni2, ge
             for r in range(39):
                 mom[r, k] = 0.0
             for side in ti.static(range(2)):
-                ch = k + 1
-                if side == 1:
-                    ch = nodes[2, k + 1]
-                t = ti.Vector([geo[0, ch] - geo[0, k], geo[1, ch] - geo[1, k], geo[2, ch] - geo[2, k]])
+                ch = _child(nodes, k, side)
+                t = _offset(geo, ch, k)
                 for a in ti.static(range(3)):
                     M = mom[a, ch]
                     mom[a, k] += M
@@ -92,10 +105,8 @@ def _k_charge_moments(sigma: nd1, area: nd1, perm: ni1, nodes: ni2, geo: nd2, de
             for r in range(13):
                 mom[r, k] = 0.0
             for side in ti.static(range(2)):
-                ch = k + 1
-                if side == 1:
-                    ch = nodes[2, k + 1]
-                t = ti.Vector([geo[0, ch] - geo[0, k], geo[1, ch] - geo[1, k], geo[2, ch] - geo[2, k]])
+                ch = _child(nodes, k, side)
+                t = _offset(geo, ch, k)
                 qq = mom[0, ch]
                 mom[0, k] += qq
                 for a in ti.static(range(3)):
