@@ -228,6 +228,33 @@ class ActivePitchLaw(PitchLaw):
                 f"{ACTIVE_LAW_TIME_STEP.quote()}); use >= {ACTIVE_LAW_STEPS} steps a period"]
 
 
+def strip_pitch_damping(density: float, speed: float, chord: float, span: float, pitch_axis: float) -> float:
+    """Quasi-steady 2-D pitch damping of a thin section, times the span. [N m s/rad]
+
+    Theodorsen's moment about the axis at x_p = (1 + a) b from the leading edge (b = c/2), with
+    C(k) = 1, holds the rate term -c_a thetadot with
+
+        c_a = pi rho b³ U (1/2 - a) (-2a) s,
+
+    the non-circulatory -pi rho b³ U (1/2 - a) plus the circulatory 2 pi rho U b³ (a + 1/2)(1/2 - a)
+    [Theodorsen 1935; Bisplinghoff, Ashley & Halfman 1955, §5-6]. At the quarter chord (a = -1/2)
+    it is pi rho b³ U s, the damping that §11.3 checks against the BEM. Axes aft of mid-chord give
+    a negative quasi-steady value; the estimate is then 0.
+
+    Parameters
+    ----------
+    density, speed : float
+        rho [kg/m³] and U [m/s].
+    chord, span : float
+        c and s [m].
+    pitch_axis : float
+        x_p / c from the leading edge [-].
+    """
+    b = 0.5 * chord
+    a = 2.0 * pitch_axis - 1.0
+    return max(0.0, math.pi * density * b**3 * speed * (0.5 - a) * (-2.0 * a) * span)
+
+
 @register
 class PassivePitchLaw(PitchLaw):
     """Spring-damper pitch about the pitch axis, I theta'' + C theta' + K theta = M_theta (paper eq. 4).
@@ -238,9 +265,12 @@ class PassivePitchLaw(PitchLaw):
       residual of the Newmark update under the moment M_{n+1}(theta_{n+1})) until
       |d theta| < ``STRONG_TOLERANCE``; the moment and the motion are then consistent in time,
       so the response converges at the order of the BEM's own time differences;
-    * ``"added-inertia"``: staggered, I' = I + I_a^ and R_{n+1} = M_n + I_a^ theta''*_n with
-      theta''*_n differenced like the BEM's dmu/dt (:func:`tbem.timediff.backward_derivative`);
-      stable for light wings, but the one-step lag of the moment makes it first order in dt;
+    * ``"added-inertia"``: staggered (remedy A), I' = I + I_a^, C' = C + C_a^ and the load
+      L_n = M_n + I_a^ theta''*_n + C_a^ thetadot_n, extrapolated to R_{n+1} = 2 L_n - L_{n-1};
+      theta''*_n is differenced like the BEM's dmu/dt (:func:`tbem.timediff.backward_derivative`),
+      C_a^ is the strip-theory pitch damping (:func:`strip_pitch_damping`). Moving the added
+      inertia and damping to the structural side leaves a load that hardly depends on theta, so
+      its extrapolation is stable and the scheme second order in dt (docs/method.md §7.4);
     * ``"explicit"`` (the paper's staggered scheme): I' = I, R_{n+1} = M_n. Its parasitic mode is
       unstable once the added inertia exceeds (sqrt(5) - 1) I = 1.236 I: for any realistic
       aluminium shell in water.
@@ -303,18 +333,25 @@ class PassivePitchLaw(PitchLaw):
         stiffness = p.stiffness if p.stiffness is not None else p.stiffness_over_density * case.flow.density
         inertia, shell = cls.structure(case)
         damping = 2.0 * p.damping_ratio * math.sqrt(inertia * stiffness)  # paper eq. 5, structural inertia
-        law = cls(stiffness, damping, inertia, p.coupling)
+        law = cls(stiffness, damping, inertia, p.coupling,
+                  added_damping=strip_pitch_damping(case.flow.density, case.flow.speed, case.wing.chord,
+                                                    case.wing.span, case.wing.pitch_axis))
         law.shell = shell
         law.reference = {"density": case.flow.density, "speed": case.flow.speed, "chord": case.wing.chord,
                          "span": case.wing.span, "frequency": case.frequency}
         return law
 
-    def __init__(self, stiffness: float, damping: float, inertia: float, coupling: str = "strong") -> None:
+    def __init__(self, stiffness: float, damping: float, inertia: float, coupling: str = "strong",
+                 added_damping: float = 0.0) -> None:
         if coupling not in self.COUPLINGS:
             raise ValueError(f"coupling = {coupling!r} is unknown: choose one of {list(self.COUPLINGS)}")
+        if not (np.isfinite(added_damping) and added_damping >= 0.0):
+            raise ValueError(f"added_damping = {added_damping!r} must be finite and >= 0 [N m s/rad]")
         self.stiffness, self.damping, self.inertia, self.coupling = stiffness, damping, inertia, coupling
         self.implicit = coupling == "strong"
         self.added_inertia_estimate = 0.0
+        # C_a^: used only by the added-inertia coupling, which moves it to the structural side.
+        self.added_damping_estimate = float(added_damping) if coupling == "added-inertia" else 0.0
         self.shell = None
         self.reference = None
         self.iterations: list[int] = []  # strong coupling: iterations per step
@@ -324,7 +361,8 @@ class PassivePitchLaw(PitchLaw):
         self.dt = dt
         if self.coupling == "added-inertia":
             self.added_inertia_estimate = float(added_inertia())
-        self.newmark = Newmark(self.inertia + self.added_inertia_estimate, self.damping, self.stiffness, dt)
+        self.newmark = Newmark(self.inertia + self.added_inertia_estimate,
+                               self.damping + self.added_damping_estimate, self.stiffness, dt)
         # The first moment carries no added-mass reaction (the BEM starts with dmu/dt = 0), so the
         # initial acceleration of the strong coupling is taken with the fluid's added inertia.
         self._start = Newmark(self.inertia + float(added_inertia()), self.damping, self.stiffness, dt) \
@@ -334,6 +372,7 @@ class PassivePitchLaw(PitchLaw):
         self.state = OscillatorState(0.0, 0.0, 0.0)  # theta(0) = thetadot(0) = 0; a_0 follows the first moment
         self._started = False
         self._thetadots = [0.0]
+        self._last_load = None  # the added-inertia coupling's L_{n-1}
         self._committed: list[float] = []  # the strong coupling's last committed thetas, oldest first
         return PitchState(0.0, 0.0, 0.0)
 
@@ -346,12 +385,20 @@ class PassivePitchLaw(PitchLaw):
     def advance(self, t_next: float, moment: float) -> PitchState:
         if self.implicit:
             return self._commit_and_predict(t_next, moment)
-        load = moment + self.added_inertia_estimate * backward_derivative(self._thetadots[-1], self._thetadots[:-1],
-                                                                          self.dt)
+        load = (moment + self.added_inertia_estimate * backward_derivative(self._thetadots[-1], self._thetadots[:-1],
+                                                                           self.dt)
+                + self.added_damping_estimate * self._thetadots[-1])
         if not self._started:  # a_0 from the equation of motion with the first moment
             self.state = self.newmark.initial(self.state.x, self.state.v, load)
             self._started = True
-        self.state = self.newmark.step(self.state, load)
+        drive = load
+        if self.coupling == "added-inertia" and self._last_load is not None:
+            # R_{n+1} = 2 L_n - L_{n-1}: the lag of L becomes second order in dt. Extrapolating the
+            # plain M_n + I_a^ theta''*_n instead diverged at 40 steps a period on the light wing:
+            # that load still holds the pitch damping, which the extrapolation destabilises.
+            drive = 2.0 * load - self._last_load
+        self._last_load = load
+        self.state = self.newmark.step(self.state, drive)
         self._check(self.state.x, t_next)
         self._thetadots = (self._thetadots + [self.state.v])[-3:]
         return PitchState(self.state.x, self.state.v, self.state.a)
@@ -393,6 +440,7 @@ class PassivePitchLaw(PitchLaw):
                "coupling": self.coupling}
         if self.coupling == "added-inertia":
             out["added_inertia_estimate"] = self.added_inertia_estimate
+            out["added_damping_estimate"] = self.added_damping_estimate
         return out
 
     def summary_fields(self, history: dict, last: slice, *, case, added_inertia: float) -> dict:

@@ -45,8 +45,9 @@ def test_explicit_coupling_diverges_for_a_light_wing_and_says_so():
 
 
 def test_added_inertia_scheme_runs_the_light_wing():
-    """The staggered added-inertia coupling runs I_a / I ~ 11 (measured; at 20 steps a period the
-    lagged moment still diverges, from 40 on it is stable: amplitude 23.9 / 24.6 deg at 40 / 80)."""
+    """The staggered added-inertia coupling runs I_a / I ~ 11 (measured at N_c 6: stable from 20
+    steps a period, amplitude 29.6 / 27.2 / 26.6 deg at 20 / 40 / 80; the plain one-step lag
+    diverged at 20 steps)."""
     sim, theta = theta_history(passive_case(steps_per_period=40, shell_thickness=0.01, periods=3,
                                             coupling="added-inertia"))
     assert np.all(np.isfinite(theta)) and np.max(np.abs(theta)) < np.radians(60)
@@ -55,13 +56,23 @@ def test_added_inertia_scheme_runs_the_light_wing():
     assert np.max(np.abs(theta[-nsp:] - theta[-2 * nsp:-nsp])) < 0.05 * np.max(np.abs(theta[-nsp:]))
 
 
-def test_explicit_and_added_inertia_agree_on_a_heavy_wing():
-    """Both stable (I = 20 I_a): the same pitch history within 1% of its amplitude."""
+def test_the_staggered_couplings_converge_to_the_strong_one_at_their_orders_on_a_heavy_wing():
+    """Heavy wing (I = 20 I_a^), where all three couplings are stable. Against the strong coupling,
+    the explicit scheme's one-step lag is first order: max |theta - theta_B| / max |theta_B| =
+    0.352 / 0.192 at 20 / 40 steps a period (ratio 1.8; measured). The added-inertia coupling
+    extrapolates a load that no longer holds the added inertia or damping, so it is second
+    order: 0.083 / 0.022 (ratio 3.8). Tolerances: ratios above 1.6 and 3."""
     probe = Simulation(passive_case())
     heavy = 20.0 * probe.added_inertia()
-    _, a = theta_history(passive_case(inertia=heavy, coupling="added-inertia"))
-    _, b = theta_history(passive_case(inertia=heavy, coupling="explicit"))
-    assert np.max(np.abs(a - b)) < 0.01 * np.max(np.abs(a))
+    gaps = {"explicit": [], "added-inertia": []}
+    for steps in (20, 40):
+        _, b = theta_history(passive_case(steps_per_period=steps, inertia=heavy, coupling="strong"))
+        for coupling, gap in gaps.items():
+            _, theta = theta_history(passive_case(steps_per_period=steps, inertia=heavy, coupling=coupling))
+            gap.append(np.max(np.abs(theta - b)) / np.max(np.abs(b)))
+    assert gaps["explicit"][0] / gaps["explicit"][1] > 1.6, gaps
+    assert gaps["added-inertia"][0] / gaps["added-inertia"][1] > 3.0, gaps
+    assert gaps["added-inertia"][1] < 0.25 * gaps["explicit"][1], gaps
 
 
 def light_wing(steps_per_period, coupling="strong", periods=3, chordwise=8):
@@ -84,13 +95,34 @@ def test_strong_coupling_closes_the_pitch_energy_balance(strong_80):
     <M_theta thetadot> = <C thetadot²> (the spring's work averages to zero). With the moment and
     the motion consistent within each step, average-acceleration Newmark conserves the discrete
     energy exactly, so only the sampling of the two means differs: measured gaps 0.5e-4, 1.2e-4,
-    1.7e-4 at 40 / 80 / 160 steps a period (the staggered added-inertia coupling leaves 21% at 160,
-    its one-step lag of the moment). Tolerance 1e-3."""
+    1.7e-4 at 40 / 80 / 160 steps a period (the staggered added-inertia coupling leaves -0.54% at
+    160, its extrapolated load; with the plain one-step lag it left 21%). Tolerance 1e-3."""
     _, s = strong_80
     p = s["pitch"]
     gap = abs(p["pitch_power_mean"] - p["damper_power_mean"]) / p["damper_power_mean"]
     assert gap < 1e-3, gap
     assert abs(p["spring_power_mean"]) < 1e-3 * p["damper_power_mean"]
+
+
+def test_remedy_a_and_remedy_b_agree_within_one_percent_on_the_light_wing():
+    """Remedy A (added-inertia coupling, staggered with the second-order load) against remedy B
+    (strong coupling) on the paper's light wing (I_a / I ~ 9): max |theta_A - theta_B| over the
+    last period, relative to theta_B's amplitude, measured 3.42% / 0.85% / 0.21% at 40 / 80 / 160
+    steps a period (second order; the plain one-step lag gave 10.9% / 5.5% / 2.8%). The pitch-energy
+    balance of A closes at the same order: -6.8% / -2.0% / -0.54%. Tolerances: 1% at 160 steps (the
+    convergence issue's), a ratio of at least 3 per halving, and the balance within 1% at 160."""
+    gaps, balance = [], []
+    for steps in (80, 160):
+        b = Simulation(light_wing(steps)); b.run()
+        a = Simulation(light_wing(steps, coupling="added-inertia")); a.run()
+        last = slice(-steps, None)
+        theta_a, theta_b = a.history["theta"][last], b.history["theta"][last]
+        gaps.append(np.max(np.abs(theta_a - theta_b)) / (0.5 * np.ptp(theta_b)))
+        p = summary(a)["pitch"]
+        balance.append((p["pitch_power_mean"] - p["damper_power_mean"]) / p["damper_power_mean"])
+    assert gaps[1] < 0.01, gaps
+    assert gaps[0] / gaps[1] > 3.0, gaps
+    assert abs(balance[1]) < 0.01, balance
 
 
 def test_strong_coupling_converges_in_a_few_trial_solves(strong_80):
