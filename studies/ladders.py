@@ -62,10 +62,18 @@ def analyse(values, ratio: float = 2.0):
 
 
 def _parse_base(items):
+    """KEY=VALUE items as numerics keys: integers, then floats (core_radius=0.025), else strings."""
     out = {}
     for item in items:
         key, _, value = item.partition("=")
-        out[key] = int(value) if value.lstrip("-").isdigit() else value
+        for kind in (int, float):
+            try:
+                out[key] = kind(value)
+                break
+            except ValueError:
+                continue
+        else:
+            out[key] = value
     return out
 
 
