@@ -34,7 +34,7 @@ class VortexCore:
     ----------
     radius : float
         Core radius r_c; 0 gives the singular law whatever the model. [m]
-    model : {"vatistas", "rankine", "none"}
+    model : {"vatistas", "rankine", "rosenhead", "none"}
         Core profile, default "vatistas".
     exponent : float
         Vatistas order n >= 1, default 2. Ignored by the other models. [-]
@@ -54,7 +54,7 @@ class VortexCore:
 
     @property
     def code(self) -> int:
-        """Integer code passed to the kernels (0 none, 1 Vatistas, 2 Rankine)."""
+        """Integer code passed to the kernels (0 none, 1 Vatistas, 2 Rankine, 3 Rosenhead-Moore)."""
         return 0 if self.radius == 0.0 else CORE_MODELS[self.model]
 
 
