@@ -160,6 +160,8 @@ class TreeEvaluator(WakeEvaluator):
         self.moments = moments  # cluster and second area moments, on the same backend
         self.core = core
         self.theta = float(theta)
+        if isinstance(leaf_size, bool) or not isinstance(leaf_size, (int, np.integer)) or leaf_size < 1:
+            raise ValueError(f"leaf_size = {leaf_size!r} is invalid: it must be an integer >= 1 (panels per leaf)")
         self.leaf_size = int(leaf_size)
         self._trees: dict = {}  # the last calls' trees and moments, by the identity of panels and strengths
 

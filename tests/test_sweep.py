@@ -363,6 +363,17 @@ def test_case_hash_is_pinned():
     assert case_hash(case) == "2d8aacb8e4c3ec4a"
 
 
+def test_a_missing_heave_series_is_named_not_hashed_by_its_path(tmp_path):
+    """Hashing the path of a missing series would rename the record once the file appears."""
+    from tbem.validation import InputError
+
+    missing = tmp_path / "nowhere.csv"
+    data = Case.from_dict({"pitch": {"law": "passive", "stiffness_over_density": 4.0}}).to_dict()
+    data["heave"] = {"series": str(missing), "period": 6.5, "amplitude": 1.0}
+    with pytest.raises(InputError, match="heave.series"):
+        case_hash(data)
+
+
 def test_a_heave_series_enters_the_hash_by_its_content_not_its_path(tmp_path):
     """The same series in two folders is one case (a moved sweep resumes); an edited one is not."""
     text = "t,h\n" + "\n".join(f"{0.1 * k:.3f},{np.sin(0.1 * k):.12g}" for k in range(400))

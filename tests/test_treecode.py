@@ -87,6 +87,46 @@ def test_taichi_moments_match_their_numpy_reference(kernels):
     np.testing.assert_allclose(fast._J, tree._J, rtol=1e-12, atol=1e-14 * np.abs(J).max())
 
 
+def test_taichi_moments_of_combined_and_moved_trees(kernels):
+    """The two trees the solver does not build afresh: a forest combined from two trees (the
+    sheets of one call) and a tree moved rigidly with its body. Their Taichi moments match the
+    NumPy ones, and a moved tree's moments are those of a tree built on the moved panels (same
+    topology, centres and second moments moved exactly)."""
+    from scipy.spatial.transform import Rotation
+
+    from tbem.kernels import tree_moments
+
+    _, p1, mu1 = rolled_sheet(13, 7)
+    _, p2, mu2 = rolled_sheet(9, 5, length=12.0)
+    t1, t2 = PanelTree.build(p1, [(13, 7)], leaf_size=5), PanelTree.build(p2, [(9, 5)], leaf_size=5)
+    forest, mu = PanelTree.combine([t1, t2]), np.concatenate([mu1, mu2])
+    R, t = Rotation.from_euler("zyx", [0.4, -0.2, 0.3]).as_matrix(), np.array([1.5, -0.7, 0.2])
+    moved = t1.moved(p1.moved(R, t), R, t)
+    fresh = PanelTree.build(p1.moved(R, t), [(13, 7)], leaf_size=5)
+    for tree, w in ((forest, mu), (moved, mu1)):
+        for taichi_form, numpy_form in ((tree_moments.dipole_moments, tree.dipole_moments),
+                                        (tree_moments.charge_moments, tree.charge_moments)):
+            a, b = taichi_form(tree, w), numpy_form(w)
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-13 * np.max(np.abs(b)))
+    for form in ("dipole_moments", "charge_moments"):
+        a, b = getattr(moved, form)(mu1), getattr(fresh, form)(mu1)
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12 * np.max(np.abs(b)))
+    # the forest's moments are its trees' moments side by side
+    np.testing.assert_allclose(forest.dipole_moments(mu), np.concatenate([t1.dipole_moments(mu1),
+                                                                          t2.dipole_moments(mu2)], axis=1),
+                               rtol=1e-13, atol=1e-15)
+
+
+@pytest.mark.parametrize("leaf_size", [0, -3, 2.5, True])
+def test_an_invalid_leaf_size_is_refused(leaf_size):
+    """A leaf of 0 panels would bisect forever: refused by name, in the tree and the evaluator."""
+    _, panels, _ = rolled_sheet(4, 3)
+    with pytest.raises(ValueError, match="leaf_size"):
+        PanelTree.build(panels, [(4, 3)], leaf_size=leaf_size)
+    with pytest.raises(ValueError, match="leaf_size"):
+        TreeEvaluator("numpy", CORE, leaf_size=leaf_size)
+
+
 def test_second_area_moment_of_a_square():
     s = 0.7
     corners = np.array([[[0, 0, 0], [s, 0, 0], [s, s, 0], [0, s, 0]]], dtype=float)

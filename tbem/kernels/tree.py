@@ -184,6 +184,9 @@ class PanelTree:
             :func:`_second_area_moments` (the Taichi evaluators pass
             :func:`tbem.kernels.tree_moments.second_area_moments`).
         """
+        if isinstance(leaf_size, bool) or not isinstance(leaf_size, (int, np.integer)) or leaf_size < 1:
+            # a leaf of 0 panels would bisect forever
+            raise ValueError(f"leaf_size = {leaf_size!r} is invalid: it must be an integer >= 1 (panels per leaf)")
         n = panels.num_panels
         grids = [(n, 1)] if grids is None else [(int(r), int(c)) for r, c in grids if r * c > 0]
         if sum(r * c for r, c in grids) != n:

@@ -27,6 +27,7 @@ from pathlib import Path
 
 from tbem._version import __version__
 from tbem.io.atomic import write_json
+from tbem.validation import InputError
 
 #: Record statuses: the case ran to its summary, or it raised (diverged, bad input, anything).
 STATUSES = ("ok", "failed")
@@ -80,7 +81,11 @@ def case_hash(case) -> str:
     """
     data = case if isinstance(case, dict) else case.to_dict()
     series = data.get("heave", {}).get("series")
-    if series is not None and Path(series).is_file():
+    if series is not None and not Path(series).is_file():
+        # Hashing the path instead would make the record's name change once the file appears.
+        raise InputError(f"heave.series = {series!r} is not a file: a sweep names a case with a measured "
+                         "heave by the series' content, so the file must exist")
+    if series is not None:
         # A measured heave series enters by its content, not its path: the sweep folder may move
         # (the path is absolute) and an edited file is another case.
         content = hashlib.sha256(Path(series).read_bytes()).hexdigest()
