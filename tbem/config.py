@@ -202,7 +202,10 @@ class NumericsConfig:
     distance from the trailing edge (docs/method.md §4). ``mid_span_symmetry`` ("auto" | "off")
     solves half of a mirror-symmetric case (§5.6); ``fast_wake`` ("auto" | "on" | "off") evaluates
     the wake's far field with the treecode (§5.7; "auto": above a measured size); ``core_model``
-    ("vatistas", the default, or "rosenhead") regularises the roll-up's vortex segments (§5.4)."""
+    ("vatistas", the default, or "rosenhead") regularises the roll-up's vortex segments (§5.4);
+    ``near_wake_length`` [m] (None: 0.5 chord; 0: the whole free wake rolls up) is the length of
+    travel at U over which the youngest wake rows convect with the onset instead of rolling up
+    (§5.3: with it C_T converges in dt; the roll-up of the sheet at the TE is not resolved)."""
 
     chordwise: int = 20
     spanwise: int = 16
@@ -215,6 +218,7 @@ class NumericsConfig:
     mid_span_symmetry: str = "auto"
     fast_wake: str = "auto"
     core_model: str | None = None  # None: "vatistas" (kept out of to_dict, so case hashes stay)
+    near_wake_length: float | None = None  # None: 0.5 chord (Case.near_wake_length)
 
     def __post_init__(self):
         require_int("numerics.chordwise", self.chordwise, minimum=4)
@@ -235,6 +239,8 @@ class NumericsConfig:
         if self.core_model is not None:
             require_text("numerics.core_model", self.core_model)
             require_choice("numerics.core_model", self.core_model, CORE_MODEL_CHOICES)
+        if self.near_wake_length is not None:
+            require_real("numerics.near_wake_length", self.near_wake_length, minimum=0.0, unit="m")
 
 
 @dataclass(frozen=True)
@@ -269,6 +275,13 @@ class Case:
     def core_model(self) -> str:
         """The roll-up's vortex core model (default "vatistas", order 2; docs/method.md §5.4)."""
         return self.numerics.core_model or "vatistas"
+
+    @property
+    def near_wake_length(self) -> float:
+        """Length of travel at U over which the young wake convects with the onset [m] (default
+        0.5 c; docs/method.md §5.3)."""
+        nw = self.numerics.near_wake_length
+        return 0.5 * self.wing.chord if nw is None else float(nw)
 
     @property
     def core_radius(self) -> float:

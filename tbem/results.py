@@ -131,6 +131,8 @@ def summary(sim) -> dict:
         "period_mean_thrust": [float(x) for x in sim.period_thrusts()],
         "core_radius": case.core_radius,
         "core_model": case.core_model,
+        "near_wake_length": case.near_wake_length,
+        "near_wake_steps": sim.near_wake_steps,
         "wake_resolution": case.numerics.wake_resolution,
         "mid_span_symmetry": case.numerics.mid_span_symmetry,
         "solved_half_span": sim.symmetric,
@@ -200,9 +202,9 @@ def wake_attributes(sim) -> dict:
             "span": float(case.wing.span), "heave_amplitude": float(case.heave.amplitude),
             "frequency": float(case.frequency), "dt": float(sim.dt),
             "steps_per_period": int(case.numerics.steps_per_period), "core_radius": float(case.core_radius),
-            "core_model": case.core_model,
+            "core_model": case.core_model, "near_wake_length": float(case.near_wake_length),
             "fast_wake": case.numerics.fast_wake, "wake": case.numerics.wake, "pitch_law": case.pitch.law,
-            "units": "SI: density kg/m3, speed m/s, chord span heave_amplitude core_radius m, frequency Hz, dt s"}
+            "units": "SI: density kg/m3, speed m/s, chord span heave_amplitude core_radius near_wake_length m, frequency Hz, dt s"}
 
 
 def history_dataset(sim):

@@ -181,6 +181,8 @@ class Simulation:
         # mid-s: (1 - s_mid) mu_K^n + s_mid mu_K^(n-1). The k-th released row behind it (k = 1, 2,
         # ...) gets ceil(R / k) equal sub-rows, and rows from k = R on are single panels at their mean.
         self.wake_resolution = nm.wake_resolution
+        # Rows younger than this many steps convect with U e_x (numerics.near_wake_length; §5.3).
+        self.near_wake_steps = int(round(case.near_wake_length / (self.speed * self.dt)))
         self.subrow_edges = newest_panel_grading(
             self.body.te_panel_length() / (self.speed * self.dt) if self.body.num_strips else 1.0, nm.wake_resolution)
         mid = 0.5 * (self.subrow_edges[1:] + self.subrow_edges[:-1])
@@ -468,6 +470,12 @@ class Simulation:
             velocity[..., 0] += self.speed
             te_velocity = velocity[-1]
             velocity = velocity[:-1]
+            if self.near_wake_steps:
+                # The young sheet near the TE moves with the onset: its roll-up there is resolved
+                # only down to U dt, and C_T drifted with ln dt while it was free (§5.3, §12.2).
+                onset = np.array([self.speed, 0.0, 0.0])
+                velocity[self.wake.moves[: velocity.shape[0]] < self.near_wake_steps] = onset
+                te_velocity = np.broadcast_to(onset, te_velocity.shape).copy()
             self._check_velocity(np.concatenate([velocity.reshape(-1, 3), te_velocity]))
         else:
             velocity = np.broadcast_to(np.array([self.speed, 0.0, 0.0]), nodes.shape)

@@ -220,3 +220,29 @@ def test_the_wake_evaluator_is_a_seam():
     np.testing.assert_allclose(b.history["force"], a.history["force"], rtol=1e-9, atol=1e-9 * np.abs(a.history["force"]).max())
     # steps 0 and 1 have no released panel row yet (the first one is frozen at the end of step 1)
     assert evaluator.calls["velocity"] == 12 and evaluator.calls["potential"] == 10
+
+
+def test_the_young_wake_follows_the_trailing_edge_path_and_the_rest_rolls_up():
+    """numerics.near_wake_length: node rows younger than L / (U dt) steps convect with the onset
+    U e_x (docs/method.md §5.3). Their positions then depend on the TE's path alone, so they are
+    those of a prescribed-wake run of the same kinematics (to round-off), while the older rows of
+    the free run have rolled up away from them."""
+    numerics = dict(chordwise=6, spanwise=6, steps_per_period=16, periods=1, near_wake_length=2.0)
+    free = Simulation(Case(numerics=NumericsConfig(**numerics, wake="free")))
+    fixed = Simulation(Case(numerics=NumericsConfig(**numerics, wake="prescribed")))
+    free.run()
+    fixed.run()
+    # U dt = 1 m * (6.67 s / 16) = 0.417 m: 2 m of travel is 5 steps
+    assert free.near_wake_steps == 5 and summary(free)["near_wake_length"] == 2.0
+    young = free.wake.moves[: free.wake.num_node_rows] < free.near_wake_steps
+    assert young.sum() == 4  # the rows released in the last 4 steps (the release is the first move)
+    a, b = free.wake.active_nodes, fixed.wake.active_nodes
+    np.testing.assert_allclose(a[young], b[young], rtol=0, atol=1e-12)
+    assert np.max(np.abs(a[~young] - b[~young])) > 1e-3  # the older rows rolled up
+
+
+def test_a_negative_near_wake_length_is_refused_by_name():
+    from tbem.validation import InputError
+
+    with pytest.raises(InputError, match="near_wake_length"):
+        NumericsConfig(near_wake_length=-0.1)

@@ -26,6 +26,7 @@ import time
 from pathlib import Path
 
 from tbem._version import __version__
+from tbem.config import Case
 from tbem.io.atomic import write_json
 from tbem.validation import InputError
 
@@ -79,7 +80,11 @@ def case_hash(case) -> str:
         so the same physics on another mesh is another case). A ``heave.series`` file is hashed
         by its content.
     """
-    data = case if isinstance(case, dict) else case.to_dict()
+    resolved = Case.from_dict(case) if isinstance(case, dict) else case
+    data = resolved.to_dict()
+    # The near wake enters resolved: its default changed (0 until December 2026, now 0.5 c), and
+    # a sweep must not take results of the earlier default for the new one.
+    data["numerics"]["near_wake_length"] = resolved.near_wake_length
     series = data.get("heave", {}).get("series")
     if series is not None and not Path(series).is_file():
         # Hashing the path instead would make the record's name change once the file appears.
