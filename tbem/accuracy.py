@@ -36,8 +36,8 @@ class MeasuredChange:
 
 
 #: Panels per side from which C_T and eta are within a few % of their chordwise limit: on the
-#: default case 48 -> 96 changes C_T by -2.4% and eta by -1.0%, and N_c = 48 is 4.7% (C_T) and
-#: 1.6% (eta) from the Richardson limit of the 48 / 96 / 192 rungs (docs/method.md §12.1).
+#: default case 48 -> 96 changes C_T by -2.4% and eta by -1.0%, and N_c = 48 is 4.8% (C_T) and
+#: 1.5% (eta) from the Richardson limit of the 48 / 96 / 192 rungs (docs/method.md §12.1).
 CONVERGED_CHORDWISE = 48
 
 #: Below this many panels per side the pressure-integrated thrust is far from converged

@@ -203,9 +203,9 @@ class NumericsConfig:
     solves half of a mirror-symmetric case (§5.6); ``fast_wake`` ("auto" | "on" | "off") evaluates
     the wake's far field with the treecode (§5.7; "auto": above a measured size); ``core_model``
     ("vatistas", the default, or "rosenhead") regularises the roll-up's vortex segments (§5.4);
-    ``near_wake_length`` [m] (None: 0.5 chord; 0: the whole free wake rolls up) is the length of
-    travel at U over which the youngest wake rows convect with the onset instead of rolling up
-    (§5.3: with it C_T converges in dt; the roll-up of the sheet at the TE is not resolved)."""
+    ``near_wake_length`` [m] (None: 0, the whole free wake rolls up) is the length of travel at U
+    over which the youngest wake rows convect with the onset instead of rolling up (§5.3: with it
+    C_T converges in dt, at the price of a near sheet that does not move with the fluid)."""
 
     chordwise: int = 20
     spanwise: int = 16
@@ -218,7 +218,7 @@ class NumericsConfig:
     mid_span_symmetry: str = "auto"
     fast_wake: str = "auto"
     core_model: str | None = None  # None: "vatistas" (kept out of to_dict, so case hashes stay)
-    near_wake_length: float | None = None  # None: 0.5 chord (Case.near_wake_length)
+    near_wake_length: float | None = None  # None: 0, the whole sheet rolls up (Case.near_wake_length)
 
     def __post_init__(self):
         require_int("numerics.chordwise", self.chordwise, minimum=4)
@@ -278,10 +278,10 @@ class Case:
 
     @property
     def near_wake_length(self) -> float:
-        """Length of travel at U over which the young wake convects with the onset [m] (default
-        0.5 c; docs/method.md §5.3)."""
+        """Length of travel at U over which the young wake convects with the onset [m] (default 0:
+        the whole free sheet rolls up; docs/method.md §5.3)."""
         nw = self.numerics.near_wake_length
-        return 0.5 * self.wing.chord if nw is None else float(nw)
+        return 0.0 if nw is None else float(nw)
 
     @property
     def core_radius(self) -> float:

@@ -122,17 +122,15 @@ def test_case_hash_is_the_sha256_of_the_canonical_case():
             return {k: floats(v) for k, v in x.items()}
         return float(x) if isinstance(x, (int, float)) and not isinstance(x, bool) else x
 
-    data = b.to_dict()
-    data["numerics"]["near_wake_length"] = b.near_wake_length  # hashed resolved (records.case_hash)
-    text = json.dumps(floats(data), sort_keys=True, separators=(",", ":"))
+    text = json.dumps(floats(b.to_dict()), sort_keys=True, separators=(",", ":"))
     assert case_hash(a) == case_hash(b) == hashlib.sha256(text.encode()).hexdigest()[:16]
     assert case_hash(c) != case_hash(b)
-    # The near wake's default (0.5 c) and an explicit 0.5 are one case; 0 (the earlier default) is not.
+    # The near wake's default (0) and an explicit 0 are one case; a near wake on is another.
     explicit = Case.from_dict({"pitch": {"law": "passive", "stiffness_over_density": 4.0},
                                "numerics": {**TINY, "near_wake_length": 0.5}})
     off = Case.from_dict({"pitch": {"law": "passive", "stiffness_over_density": 4.0},
                           "numerics": {**TINY, "near_wake_length": 0.0}})
-    assert case_hash(explicit) == case_hash(b) != case_hash(off)
+    assert case_hash(off) == case_hash(b) != case_hash(explicit)
 
 
 def test_list_mode_dataset_before_any_run(tmp_path):
@@ -366,11 +364,9 @@ def test_dask_local_cluster_gives_the_local_results(tmp_path):
 def test_case_hash_is_pinned():
     """A record's name must not change with an upgrade that leaves the case as it is: the hash of
     this case (the built-in default with a passive law) is pinned. If a new case key with a default
-    changes it, every sweep re-runs: change the pin on purpose and say so in the release notes.
-    Changed on purpose in December 2026: the near wake (``numerics.near_wake_length``, default
-    0.5 c, 0 before) is hashed resolved, so results of the earlier default are re-run, not reused."""
+    changes it, every sweep re-runs: change the pin on purpose and say so in the release notes."""
     case = Case.from_dict({"pitch": {"law": "passive", "stiffness_over_density": 4.0}})
-    assert case_hash(case) == "289ba68871371843"
+    assert case_hash(case) == "2d8aacb8e4c3ec4a"
 
 
 def test_a_missing_heave_series_is_named_not_hashed_by_its_path(tmp_path):

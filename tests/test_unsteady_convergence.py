@@ -1,11 +1,11 @@
 """Convergence of the flapping run's mean C_T and eta (slow; make test-all). docs/method.md §12.
 
-The default kinematics (s/c = 4, h0 = c, St = 0.3, pitch 30 deg at +90 deg, free wake with the
-default near wake of 0.5 c). Base: N_c = 24 per side, N_s = 16, 40 steps a period, 3 periods: C_T
-0.23318, eta 0.76647; 80 / 160 / 320 steps a period 0.23305 / 0.23308 / 0.23310 and 0.76516 /
-0.76460 / 0.76436. Chordwise 48 / 96 / 192 at 40 steps: C_T 0.22052 / 0.21533 / 0.21288, eta
-0.74119 / 0.73359 / 0.73100. Each variant below must stay within 2% of the base; chordwise from 48
-on as well."""
+The default kinematics (s/c = 4, h0 = c, St = 0.3, pitch 30 deg at +90 deg, free wake). Base: N_c =
+24 per side, N_s = 16, 40 steps a period, 3 periods: C_T 0.23001, eta 0.77066; 80 steps a period
+0.22886, 0.76976 (-0.5%, -0.1%); 160: 0.22808, 0.76936. Chordwise 48 / 96: C_T 0.21728 / 0.21206,
+eta 0.74540 / 0.73788 (-2.4% / -1.0% from 48 to 96). Each variant below must stay within 2% of the
+base; chordwise from 48 on as well.
+"""
 
 import dataclasses
 
@@ -41,9 +41,8 @@ def test_mean_thrust_and_efficiency_change_less_than_two_percent(base, changes):
 
 
 def test_chordwise_refinement_converges(base):
-    """N_c = 24 / 48 / 96: C_T 0.23318 / 0.22052 / 0.21533 (changes -5.4%, -2.4%: ratio 0.41; with
-    192 the order tends to 1, the lift's), eta 0.76647 / 0.74119 / 0.73359 (-3.3%, -1.0%).
-    Tolerances: the changes fall by at
+    """N_c = 24 / 48 / 96: C_T 0.23001 / 0.21728 / 0.21206 (changes -5.5%, -2.4%: ratio 0.41,
+    order 1.3), eta 0.77066 / 0.74540 / 0.73788 (-3.3%, -1.0%). Tolerances: the changes fall by at
     least 0.6 per halving, and from 48 to 96 C_T moves less than 3%, eta less than 2%."""
     coarse = performance(chordwise=48)
     fine = performance(chordwise=96)
@@ -91,17 +90,27 @@ def test_time_convergence_without_a_knob_prescribed_wake():
 
 
 def test_time_convergence_free_wake_observed_order():
-    """Free wake with the default near wake (0.5 c of travel convected with U, docs/method.md
-    §5.3): C_T 0.29038 / 0.29035 / 0.29043 at 40 / 80 / 160 steps a period (0.29056 at 320), flat
-    to 0.05%; eta 0.90815 / 0.90717 / 0.90666 (ratio 0.52, first order). With the whole sheet free
-    (near_wake_length = 0) C_T drifted: 0.28722 / 0.28627 / 0.28567 (ratio 0.63, and 0.84 by 320
-    steps at N_c 96). Tolerances: C_T within 0.1% over the ladder; eta's changes fall by at least
-    0.6 and 40 steps lie within 2% of its Richardson limit."""
+    """Free wake: C_T 0.28722, 0.28627, 0.28567 at 40 / 80 / 160 steps a period; the changes fall
+    by 0.63 (observed order 0.66) and the 40-step value is 0.9% above the Richardson limit.
+    Tolerances: ratio of the changes below 0.7 (first order is 0.5), 40 steps within 2%."""
+    from tbem.convergence import richardson
+
+    e = richardson(_ladder({**COARSE, "wake": "free"}, "steps_per_period", (40, 80, 160)))
+    assert e.order is not None and (e.values[2] - e.values[1]) / (e.values[1] - e.values[0]) < 0.7
+    assert abs(e.values[0] - e.extrapolated) < 0.02 * abs(e.extrapolated)
+
+
+def test_time_convergence_with_the_near_wake():
+    """With numerics.near_wake_length = 0.5 c (docs/method.md §5.3): C_T 0.29038 / 0.29035 /
+    0.29043 at 40 / 80 / 160 steps a period (0.29056 at 320), flat to 0.05%; eta 0.90815 /
+    0.90717 / 0.90666 (ratio 0.52, first order). Tolerances: C_T within 0.1% over the ladder;
+    eta's changes fall by at least 0.6 and 40 steps lie within 2% of its Richardson limit."""
     from tbem.convergence import richardson
 
     ct, eta = [], []
     for steps in (40, 80, 160):
-        sim = Simulation(Case(numerics=NumericsConfig(**{**COARSE, "wake": "free", "steps_per_period": steps})))
+        numerics = {**COARSE, "wake": "free", "steps_per_period": steps, "near_wake_length": 0.5}
+        sim = Simulation(Case(numerics=NumericsConfig(**numerics)))
         sim.run()
         s = summary(sim)
         ct.append(s["C_T"])
@@ -116,7 +125,7 @@ def test_near_wake_length_is_not_a_knob_in_the_answer():
     """Halving or doubling the near wake (0.25 / 0.5 / 1.0 m of travel, c = 1 m) moves C_T by less
     than 1% at 80 steps a period: measured 0.29015 / 0.29035 / 0.28971 (N_c 12, N_s 10); and at
     N_c 24, N_s 16: 0.23291 / 0.23305 / 0.23244. Doing without it (0) is the drifting free sheet:
-    0.28628 here."""
+    0.28628 here (the default)."""
     ct = _ladder({**COARSE, "wake": "free", "steps_per_period": 80}, "near_wake_length", (0.25, 0.5, 1.0))
     assert max(abs(ct[0] - ct[1]), abs(ct[2] - ct[1])) < 0.01 * ct[1]
 

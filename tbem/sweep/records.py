@@ -82,9 +82,10 @@ def case_hash(case) -> str:
     """
     resolved = Case.from_dict(case) if isinstance(case, dict) else case
     data = resolved.to_dict()
-    # The near wake enters resolved: its default changed (0 until December 2026, now 0.5 c), and
-    # a sweep must not take results of the earlier default for the new one.
-    data["numerics"]["near_wake_length"] = resolved.near_wake_length
+    # The near wake enters resolved where it is on (an explicit 0 is the default, the same case).
+    data["numerics"].pop("near_wake_length", None)
+    if resolved.near_wake_length:
+        data["numerics"]["near_wake_length"] = resolved.near_wake_length
     series = data.get("heave", {}).get("series")
     if series is not None and not Path(series).is_file():
         # Hashing the path instead would make the record's name change once the file appears.
