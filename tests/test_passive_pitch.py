@@ -161,3 +161,17 @@ def test_coupled_response_converges_with_the_time_step():
     order = np.log2(d1 / d2)
     limit = amplitudes[2] + d2 / (2**order - 1)
     assert abs(amplitudes[0] - limit) < 0.02 * abs(limit)
+
+
+def test_strip_pitch_damping_is_theodorsens_quasi_steady_rate_term():
+    """c_a = pi rho b³ U (1/2 - a)(-2a) s: pi rho b³ U s at the quarter chord (a = -1/2), three times
+    that at the leading edge (a = -1), zero at mid-chord, and clipped to 0 aft of it, where the
+    quasi-steady value is negative (the estimate only decides what remedy A lags)."""
+    from tbem.pitch_laws import strip_pitch_damping
+
+    rho, U, c, s = 1000.0, 1.0, 1.0, 4.0
+    quarter = np.pi * rho * (c / 2) ** 3 * U * s
+    assert strip_pitch_damping(rho, U, c, s, 0.25) == pytest.approx(quarter, rel=1e-14)
+    assert strip_pitch_damping(rho, U, c, s, 0.0) == pytest.approx(3 * quarter, rel=1e-14)
+    assert strip_pitch_damping(rho, U, c, s, 0.5) == 0.0
+    assert strip_pitch_damping(rho, U, c, s, 0.7) == 0.0
