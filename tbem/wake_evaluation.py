@@ -22,7 +22,7 @@ import numpy as np
 
 from tbem.kernels import NO_CORE, PanelSet, VortexCore, get_backend
 from tbem.kernels.panels import FAR_FIELD_FACTOR_POTENTIAL, FAR_FIELD_FACTOR_VELOCITY
-from tbem.kernels.tree import LEAF_SIZE, PanelTree
+from tbem.kernels.tree import LEAF_SIZE, PanelTree, check_leaf_size
 
 
 @dataclass(frozen=True)
@@ -160,9 +160,7 @@ class TreeEvaluator(WakeEvaluator):
         self.moments = moments  # cluster and second area moments, on the same backend
         self.core = core
         self.theta = float(theta)
-        if isinstance(leaf_size, bool) or not isinstance(leaf_size, (int, np.integer)) or leaf_size < 1:
-            raise ValueError(f"leaf_size = {leaf_size!r} is invalid: it must be an integer >= 1 (panels per leaf)")
-        self.leaf_size = int(leaf_size)
+        self.leaf_size = check_leaf_size(leaf_size)
         self._trees: dict = {}  # the last calls' trees and moments, by the identity of panels and strengths
 
     def _forest(self, sheets, kind: str) -> tuple[PanelTree, np.ndarray, np.ndarray] | None:

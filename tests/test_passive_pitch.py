@@ -90,6 +90,16 @@ def strong_80():
     return sim, summary(sim)
 
 
+@pytest.fixture(scope="module")
+def strong_ladder(strong_80):
+    """The strong coupling's light wing at 40 / 80 / 160 steps a period, each run once."""
+    runs = {80: strong_80[0]}
+    for steps in (40, 160):
+        runs[steps] = Simulation(light_wing(steps))
+        runs[steps].run()
+    return runs
+
+
 def test_strong_coupling_closes_the_pitch_energy_balance(strong_80):
     """Periodic state: the hydrodynamic work on the pitch DOF is what the damper dissipates,
     <M_theta thetadot> = <C thetadot²> (the spring's work averages to zero). With the moment and
@@ -104,7 +114,7 @@ def test_strong_coupling_closes_the_pitch_energy_balance(strong_80):
     assert abs(p["spring_power_mean"]) < 1e-3 * p["damper_power_mean"]
 
 
-def test_remedy_a_and_remedy_b_agree_within_one_percent_on_the_light_wing():
+def test_remedy_a_and_remedy_b_agree_within_one_percent_on_the_light_wing(strong_ladder):
     """Remedy A (added-inertia coupling, staggered with the second-order load) against remedy B
     (strong coupling) on the paper's light wing (I_a / I ~ 9): max |theta_A - theta_B| over the
     last period, relative to theta_B's amplitude, measured 3.42% / 0.85% / 0.21% at 40 / 80 / 160
@@ -113,8 +123,9 @@ def test_remedy_a_and_remedy_b_agree_within_one_percent_on_the_light_wing():
     convergence issue's), a ratio of at least 3 per halving, and the balance within 1% at 160."""
     gaps, balance = [], []
     for steps in (80, 160):
-        b = Simulation(light_wing(steps)); b.run()
-        a = Simulation(light_wing(steps, coupling="added-inertia")); a.run()
+        b = strong_ladder[steps]
+        a = Simulation(light_wing(steps, coupling="added-inertia"))
+        a.run()
         last = slice(-steps, None)
         theta_a, theta_b = a.history["theta"][last], b.history["theta"][last]
         gaps.append(np.max(np.abs(theta_a - theta_b)) / (0.5 * np.ptp(theta_b)))
@@ -146,7 +157,7 @@ def test_strong_coupling_satisfies_the_equation_of_motion(strong_80):
     assert np.max(np.abs(residual[1:])) < 1e-6 * scale
 
 
-def test_coupled_response_converges_with_the_time_step():
+def test_coupled_response_converges_with_the_time_step(strong_ladder):
     """Strong coupling and the linear newest wake panel: the light wing's pitch amplitude converges
     in dt. Measured 15.05, 14.87, 14.82 deg at 40 / 80 / 160 steps a period (changes -0.184, -0.041:
     ratio 0.22, second order); with the old Kutta strip, whose length moved with dt, the changes
@@ -154,7 +165,7 @@ def test_coupled_response_converges_with_the_time_step():
     40-step amplitude within 2% of the Richardson extrapolation."""
     amplitudes = []
     for spp in (40, 80, 160):
-        sim, theta = theta_history(light_wing(spp))
+        theta = strong_ladder[spp].history["theta"]
         amplitudes.append(0.5 * np.ptp(theta[-spp:]))
     d1, d2 = amplitudes[1] - amplitudes[0], amplitudes[2] - amplitudes[1]
     assert abs(d2) < 0.6 * abs(d1)

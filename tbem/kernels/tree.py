@@ -52,6 +52,13 @@ DIPOLE_M, DIPOLE_Q, DIPOLE_S, DIPOLE_U, DIPOLE_W, DIPOLE_ROWS = 0, 3, 12, 39, 42
 CHARGE_Q, CHARGE_P, CHARGE_W, CHARGE_TRACE, CHARGE_ROWS = 0, 1, 4, 13, 14
 
 
+def check_leaf_size(leaf_size) -> int:
+    """``leaf_size`` as an int >= 1, or a ValueError naming it (a leaf of 0 panels would bisect forever)."""
+    if isinstance(leaf_size, bool) or not isinstance(leaf_size, (int, np.integer)) or leaf_size < 1:
+        raise ValueError(f"leaf_size = {leaf_size!r} is invalid: it must be an integer >= 1 (panels per leaf)")
+    return int(leaf_size)
+
+
 @lru_cache(maxsize=256)
 def _grid_tree(rows: int, cols: int, leaf_size: int):
     """Pre-order nodes of one (rows x cols) grid, bisected in index space.
@@ -184,9 +191,7 @@ class PanelTree:
             :func:`_second_area_moments` (the Taichi evaluators pass
             :func:`tbem.kernels.tree_moments.second_area_moments`).
         """
-        if isinstance(leaf_size, bool) or not isinstance(leaf_size, (int, np.integer)) or leaf_size < 1:
-            # a leaf of 0 panels would bisect forever
-            raise ValueError(f"leaf_size = {leaf_size!r} is invalid: it must be an integer >= 1 (panels per leaf)")
+        check_leaf_size(leaf_size)
         n = panels.num_panels
         grids = [(n, 1)] if grids is None else [(int(r), int(c)) for r, c in grids if r * c > 0]
         if sum(r * c for r, c in grids) != n:
