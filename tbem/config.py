@@ -197,15 +197,16 @@ class PitchConfig:
 @dataclass(frozen=True)
 class NumericsConfig:
     """Discretisation: panels per side, spanwise panels, steps per period, periods, wake model,
-    vortex core radius r_c [m] (None: 0.05 chord), and the wake resolution R: near the trailing
+    vortex core radius r_c [m] (None: 0.05 chord; it also regularises the body sources at the wake
+    nodes, docs/method.md §5.4), and the wake resolution R: near the trailing
     edge the wake's linear strength is resolved by constant sub-rows no longer than 1/R of their
     distance from the trailing edge (docs/method.md §4). ``mid_span_symmetry`` ("auto" | "off")
     solves half of a mirror-symmetric case (§5.6); ``fast_wake`` ("auto" | "on" | "off") evaluates
     the wake's far field with the treecode (§5.7; "auto": above a measured size); ``core_model``
     ("vatistas", the default, or "rosenhead") regularises the roll-up's vortex segments (§5.4);
     ``near_wake_length`` [m] (None: 0, the whole free wake rolls up) is the length of travel at U
-    over which the youngest wake rows convect with the onset instead of rolling up (§5.3: with it
-    C_T converges in dt, at the price of a near sheet that does not move with the fluid)."""
+    over which the youngest wake rows convect with the onset instead of rolling up (§5.3: the first
+    cure of a dt drift that the cored sources now remove; its near sheet does not move with the fluid)."""
 
     chordwise: int = 20
     spanwise: int = 16

@@ -112,7 +112,8 @@ class DirectEvaluator(WakeEvaluator):
         u = np.zeros((np.asarray(points).shape[0], 3))
         for s in sources:
             if s.panels.num_panels:
-                u += self.kernels.source_velocity(points, s.panels, s.strength, far_field_factor=self.far_velocity)
+                u += self.kernels.source_velocity(points, s.panels, s.strength, far_field_factor=self.far_velocity,
+                                                  core=self.core)
         sheet = _merged(doublets)
         if sheet is not None:
             u += self.kernels.doublet_velocity(points, sheet.panels, sheet.strength, core=self.core,
@@ -205,7 +206,7 @@ class TreeEvaluator(WakeEvaluator):
         forest = self._forest(sources, "charge")
         if forest is not None:
             tree, sigma, mom = forest
-            u += self.kernels.tree_source_velocity(points, tree, sigma, theta=self.theta, moments=mom)
+            u += self.kernels.tree_source_velocity(points, tree, sigma, theta=self.theta, core=self.core, moments=mom)
         forest = self._forest(doublets, "dipole")
         if forest is not None:
             tree, mu, mom = forest

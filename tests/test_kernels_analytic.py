@@ -265,3 +265,48 @@ def test_rosenhead_moore_core_is_the_singular_law_far_from_the_segment(kernels):
     far = k.segment_velocity(pts, [[0.0, 0.0, 0.0]], [[1.0, 0.0, 0.0]], [1.0], core=VortexCore(1e-4, "rosenhead"))
     bare = k.segment_velocity(pts, [[0.0, 0.0, 0.0]], [[1.0, 0.0, 0.0]], [1.0], core=VortexCore(0.0, "none"))
     np.testing.assert_allclose(far, bare, rtol=1e-7)
+
+
+# Receivers for the cored source panel: two beside an edge (closer than the core), one on the
+# extension of the edge x = 0, one over the panel and two farther off.
+CORED_SOURCE_POINTS = np.array([[0.55, -0.06, 0.01], [-0.02, 0.35, 0.0], [0.05, -0.4, 0.0], [0.5, 0.4, 0.03],
+                                [2.0, 1.0, 0.5], [-0.7, 0.3, -1.1]])
+
+
+def test_cored_source_velocity_is_the_plummer_kernel_in_the_plane(kernels):
+    """With r_c > 0 the in-plane velocity of a source panel is the integral of the Plummer kernel
+    (x - y)/(|x - y|² + r_c²)^(3/2) over the panel, by quadrature, and the normal part stays the
+    exact solid angle term; r_c = 0.05 on a panel of unit size (docs/method.md §5.4)."""
+    panel = PanelSet.from_corners(FLAT_QUAD)
+    n = panel.normal[0]
+    rc = 0.05
+    core = VortexCore(rc)
+    exact_plane = np.stack([
+        _quadrature(CORED_SOURCE_POINTS, FLAT_QUAD[0], lambda p, q, a=a: (p - q)[a] / (np.sum((p - q) ** 2) + rc**2) ** 1.5,
+                    epsrel=1e-10) for a in (0, 1)], axis=1) / (4 * np.pi)
+    for k in kernels.values():
+        got = k.source_velocity(CORED_SOURCE_POINTS, panel, [1.0], core=core)
+        bare = k.source_velocity(CORED_SOURCE_POINTS, panel, [1.0])
+        np.testing.assert_allclose(got[:, :2], exact_plane, rtol=1e-8, atol=1e-10)
+        np.testing.assert_allclose(got @ n, bare @ n, rtol=1e-12, atol=1e-14)  # the normal part is exact
+
+
+def test_cored_source_velocity_is_bounded_on_an_edge_and_exact_away_from_it(kernels):
+    """Towards an edge the exact in-plane velocity grows like ln(1/r) (the log the roll-up saw at
+    a finite-angle TE, docs/method.md §12.2); the cored one tends to a finite limit. Away from the
+    edges the core changes the velocity by O((r_c/r)²): a factor 100 less for r_c / 10."""
+    k = kernels["taichi"]
+    panel = PanelSet.from_corners(FLAT_QUAD)
+    r = np.array([1e-2, 1e-4, 1e-6])  # (below ~1e-7 of the edge length the exact law returns its on-edge value 0)
+    pts = np.array([0.6, -0.05, 0.0]) + r[:, None] * np.array([0.0, -1.0, 0.0])  # off the edge p1-p2, outwards
+    bare = np.linalg.norm(k.source_velocity(pts, panel, [1.0]), axis=1)
+    cored = np.linalg.norm(k.source_velocity(pts, panel, [1.0], core=VortexCore(0.05)), axis=1)
+    steps = np.diff(bare)
+    np.testing.assert_allclose(steps, steps[0], rtol=0.02)  # equal steps per factor 100: logarithmic
+    assert steps[0] > 0.05
+    assert abs(cored[2] - cored[1]) < 1e-3 * steps[0]  # has its limit (changes like r / r_c)
+    far = np.array([[2.0, 1.0, 0.5], [-0.7, 0.3, -1.1]])
+    bare = k.source_velocity(far, panel, [1.0])
+    d1 = np.abs(k.source_velocity(far, panel, [1.0], core=VortexCore(0.05)) - bare).max()
+    d2 = np.abs(k.source_velocity(far, panel, [1.0], core=VortexCore(0.005)) - bare).max()
+    assert 90 < d1 / d2 < 110

@@ -51,10 +51,13 @@ def test_sum_parity(kernels, sample, name, far):
              VortexCore(0.05, exponent=3.5), VortexCore(0.05, "rankine"), VortexCore(0.05, "rosenhead")]
 )
 @pytest.mark.parametrize("far", [None, 3.0])
-def test_ring_velocity_parity(kernels, sample, core, far):
+@pytest.mark.parametrize("name", ["doublet_velocity", "source_velocity"])
+def test_cored_velocity_parity(kernels, sample, core, far, name):
+    """Vortex rings with each core; source panels with the core's radius on their edges (the body
+    sources at the wake nodes, docs/method.md §5.4)."""
     panels, points, strengths = sample
-    a = kernels["taichi"].doublet_velocity(points, panels, strengths, core=core, far_field_factor=far)
-    b = kernels["numpy"].doublet_velocity(points, panels, strengths, core=core, far_field_factor=far)
+    a = getattr(kernels["taichi"], name)(points, panels, strengths, core=core, far_field_factor=far)
+    b = getattr(kernels["numpy"], name)(points, panels, strengths, core=core, far_field_factor=far)
     assert_parity(a, b)
 
 

@@ -167,7 +167,7 @@ def test_taichi_treecode_matches_numpy_twin(kernels, what):
     tree = PanelTree.build(panels, [(24, 8)], leaf_size=4)
     rng = np.random.default_rng(3)
     points = nodes.reshape(-1, 3)[rng.choice(25 * 9, 40, replace=False)] + 0.01 * rng.standard_normal((40, 3))
-    extra = {"core": CORE} if what == "doublet_velocity" else {}
+    extra = {"core": CORE} if what in ("doublet_velocity", "source_velocity") else {}
     a = getattr(treecode, "tree_" + what)(points, tree, mu, theta=0.5, **extra)
     b = getattr(tref, "tree_" + what)(points, tree, mu, theta=0.5, **extra)
     np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-13 * np.max(np.abs(b)))

@@ -1,9 +1,9 @@
 """Convergence of the flapping run's mean C_T and eta (slow; make test-all). docs/method.md §12.
 
 The default kinematics (s/c = 4, h0 = c, St = 0.3, pitch 30 deg at +90 deg, free wake). Base: N_c =
-24 per side, N_s = 16, 40 steps a period, 3 periods: C_T 0.23001, eta 0.77066; 80 steps a period
-0.22886, 0.76976 (-0.5%, -0.1%); 160: 0.22808, 0.76936. Chordwise 48 / 96: C_T 0.21728 / 0.21206,
-eta 0.74540 / 0.73788 (-2.4% / -1.0% from 48 to 96). Each variant below must stay within 2% of the
+24 per side, N_s = 16, 40 steps a period, 3 periods: C_T 0.23027, eta 0.77080; 80 steps a period
+0.22955, 0.77005 (-0.3%, -0.1%); 160: 0.22942, 0.76985. Chordwise 48 / 96: C_T 0.21758 / 0.21236,
+eta 0.74557 / 0.73803 (-2.4% / -1.0% from 48 to 96). Each variant below must stay within 2% of the
 base; chordwise from 48 on as well.
 """
 
@@ -41,8 +41,8 @@ def test_mean_thrust_and_efficiency_change_less_than_two_percent(base, changes):
 
 
 def test_chordwise_refinement_converges(base):
-    """N_c = 24 / 48 / 96: C_T 0.23001 / 0.21728 / 0.21206 (changes -5.5%, -2.4%: ratio 0.41,
-    order 1.3), eta 0.77066 / 0.74540 / 0.73788 (-3.3%, -1.0%). Tolerances: the changes fall by at
+    """N_c = 24 / 48 / 96: C_T 0.23027 / 0.21758 / 0.21236 (changes -5.5%, -2.4%: ratio 0.41,
+    order 1.3), eta 0.77080 / 0.74557 / 0.73803 (-3.3%, -1.0%). Tolerances: the changes fall by at
     least 0.6 per halving, and from 48 to 96 C_T moves less than 3%, eta less than 2%."""
     coarse = performance(chordwise=48)
     fine = performance(chordwise=96)
@@ -90,14 +90,53 @@ def test_time_convergence_without_a_knob_prescribed_wake():
 
 
 def test_time_convergence_free_wake_observed_order():
-    """Free wake: C_T 0.28722, 0.28627, 0.28567 at 40 / 80 / 160 steps a period; the changes fall
-    by 0.63 (observed order 0.66) and the 40-step value is 0.9% above the Richardson limit.
-    Tolerances: ratio of the changes below 0.7 (first order is 0.5), 40 steps within 2%."""
+    """Free wake, body sources cored at the wake nodes (docs/method.md §5.4): C_T 0.28748, 0.28693,
+    0.28688 at 40 / 80 / 160 steps a period, changes falling by 0.09 (with exact sources they fell
+    by 0.63 only: 0.28722, 0.28627, 0.28567). Tolerances, the convergence issue's: each change at
+    most 0.6 of the one before (observed order >= 0.74) and 40 steps within 2% of the Richardson
+    limit (measured 0.2%); eta likewise."""
     from tbem.convergence import richardson
 
-    e = richardson(_ladder({**COARSE, "wake": "free"}, "steps_per_period", (40, 80, 160)))
-    assert e.order is not None and (e.values[2] - e.values[1]) / (e.values[1] - e.values[0]) < 0.7
-    assert abs(e.values[0] - e.extrapolated) < 0.02 * abs(e.extrapolated)
+    ct, eta = [], []
+    for steps in (40, 80, 160):
+        sim = Simulation(Case(numerics=NumericsConfig(**{**COARSE, "wake": "free", "steps_per_period": steps})))
+        sim.run()
+        s = summary(sim)
+        ct.append(s["C_T"])
+        eta.append(s["eta"])
+    for values in (ct, eta):
+        e = richardson(values)
+        assert abs(e.values[2] - e.values[1]) <= 0.6 * abs(e.values[1] - e.values[0])
+        assert abs(e.values[0] - e.extrapolated) < 0.02 * abs(e.extrapolated)
+
+
+def test_time_ladder_of_the_default_mesh_converges_with_cored_sources():
+    """The default kinematics at N_c 24, N_s 16: C_T 0.23027 / 0.22955 / 0.22942 at 40 / 80 / 160
+    steps a period (0.22946 at 320), change ratio 0.18, where the exact body sources drifted by
+    -0.5%, -0.3%, -0.2% (0.23002 / 0.22884 / 0.22809 / 0.22758, ratios 0.64, 0.68: docs/method.md
+    §12.2). Tolerances: ratio at most 0.6, 40 steps within 1% of the Richardson value (measured
+    0.4%)."""
+    from tbem.convergence import richardson
+
+    e = richardson(_ladder(dict(chordwise=24, spanwise=16, periods=3), "steps_per_period", (40, 80, 160)))
+    assert abs(e.values[2] - e.values[1]) <= 0.6 * abs(e.values[1] - e.values[0])
+    assert abs(e.values[0] - e.extrapolated) < 0.01 * abs(e.extrapolated)
+
+
+def test_the_core_radius_moves_c_t_by_less_than_one_percent_per_doubling():
+    """With the sources cored, r_c is the length below which the finite-angle TE's weak stagnation
+    is smoothed, and the loads feel it (docs/method.md §12.2): at 80 steps a period (N_c 12, N_s 10)
+    r_c = 0.025 / 0.05 / 0.1 c. Measured at N_c 24, 160 steps: C_T 0.22879 / 0.22942 / 0.23037
+    (+0.3%, +0.4% per doubling); eta within 0.01%. Tolerance: below 1% per doubling, eta 0.2%."""
+    out = []
+    for rc in (0.025, 0.05, 0.1):
+        sim = Simulation(Case(numerics=NumericsConfig(**{**COARSE, "steps_per_period": 80, "core_radius": rc})))
+        sim.run()
+        s = summary(sim)
+        out.append((s["C_T"], s["eta"]))
+    for (ct0, eta0), (ct1, eta1) in zip(out, out[1:]):
+        assert 0.0 < ct1 - ct0 < 0.01 * ct0
+        assert abs(eta1 - eta0) < 2e-3 * eta0
 
 
 def test_time_convergence_with_the_near_wake():
@@ -124,8 +163,8 @@ def test_time_convergence_with_the_near_wake():
 def test_near_wake_length_is_not_a_knob_in_the_answer():
     """Halving or doubling the near wake (0.25 / 0.5 / 1.0 m of travel, c = 1 m) moves C_T by less
     than 1% at 80 steps a period: measured 0.29015 / 0.29035 / 0.28971 (N_c 12, N_s 10); and at
-    N_c 24, N_s 16: 0.23291 / 0.23305 / 0.23244. Doing without it (0) is the drifting free sheet:
-    0.28628 here (the default)."""
+    N_c 24, N_s 16: 0.23291 / 0.23305 / 0.23244 (with the exact body sources of tbem 0.1.0, whose
+    free sheet drifted in dt). Without it (0, the default) the free sheet gives 0.28693 here."""
     ct = _ladder({**COARSE, "wake": "free", "steps_per_period": 80}, "near_wake_length", (0.25, 0.5, 1.0))
     assert max(abs(ct[0] - ct[1]), abs(ct[2] - ct[1])) < 0.01 * ct[1]
 

@@ -139,10 +139,34 @@ def source_quad_potential(p: vec3, q1: vec3, q2: vec3, q3: vec3, q4: vec3, n: ve
 
 
 @ti.func
-def source_quad_velocity(p: vec3, q1: vec3, q2: vec3, q3: vec3, q4: vec3, n: vec3) -> vec3:
+def _edge_log_cored(la: ti.f64, lb: ti.f64, d: ti.f64, core_radius: ti.f64) -> ti.f64:
+    """``L_e`` with the corner distances ``sqrt(l² + r_c²)``: the edge integral of the Plummer
+    (Rosenhead-Moore) kernel ``1/sqrt(|x - y|² + r_c²)``, finite on the edge; ``r_c = 0`` is exact."""
+    out = 0.0
+    if core_radius > 0.0:
+        c2 = core_radius * core_radius
+        a = ti.sqrt(la * la + c2)
+        b = ti.sqrt(lb * lb + c2)
+        if d > 1e-300:
+            out = ti.log((a + b + d) / (a + b - d))  # a + b > d for r_c > 0
+    else:
+        out = _edge_log(la, lb, d)
+    return out
+
+
+@ti.func
+def source_quad_velocity(p: vec3, q1: vec3, q2: vec3, q3: vec3, q4: vec3, n: vec3, core_radius: ti.f64) -> vec3:
     """Velocity at p of a unit source on the flat quad, ``(1/4 pi)[sum_e L_e nu_e + Omega' n]``. [-]
 
     ``nu_e = (q_b - q_a) x n / d_e`` is the outward in-plane normal of edge e [KP §10.4.1].
+
+    ``core_radius`` r_c > 0 regularises the in-plane part, the only one that is singular (like
+    ln of the distance) on the panel's edges: ``L_e`` is then the edge integral of the Plummer
+    kernel ``(|x - y|² + r_c²)^(-1/2)``, i.e. the in-plane velocity of the panel under that
+    kernel, exactly. The normal part ``Omega' n`` (bounded: the jump sigma/2 across the sheet)
+    stays exact. The roll-up uses it at the wake nodes with the vortex core's radius (docs/method.md
+    §5.4): near a finite-angle TE the exact source velocity grows like ln(1/r) with the distance
+    r from the edge, which the cored doublet rings do not balance. ``r_c = 0`` is the exact law.
     """
     r1 = p - q1
     r2 = p - q2
@@ -157,7 +181,7 @@ def source_quad_velocity(p: vec3, q1: vec3, q2: vec3, q3: vec3, q4: vec3, n: vec
         rb = vec3(rs[(e + 1) % 4, 0], rs[(e + 1) % 4, 1], rs[(e + 1) % 4, 2])
         edge = ra - rb
         d = edge.norm()
-        acc += (_edge_log(ls[e], ls[(e + 1) % 4], d) * _inv(d)) * edge.cross(n)
+        acc += (_edge_log_cored(ls[e], ls[(e + 1) % 4], d, core_radius) * _inv(d)) * edge.cross(n)
     return INV_4PI * acc
 
 

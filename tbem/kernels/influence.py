@@ -132,7 +132,7 @@ def _doublet_u(p, j, t: ti.template(), far2: ti.f64, use_far: ti.template(), rc:
 
 
 @ti.func
-def _source_u(p, j, t: ti.template(), far2: ti.f64, use_far: ti.template()) -> vec3:
+def _source_u(p, j, t: ti.template(), far2: ti.f64, use_far: ti.template(), rc: ti.f64) -> vec3:
     w = 0.0
     if ti.static(use_far):
         w = _far_weight(p, j, t, far2)
@@ -141,7 +141,7 @@ def _source_u(p, j, t: ti.template(), far2: ti.f64, use_far: ti.template()) -> v
         out = w * point_source_velocity(p, _col(t, _CENTROID, j), t[_AREA, j])
     if w < 1.0:
         out += (1.0 - w) * source_quad_velocity(p, _col(t, _Q1, j), _col(t, _Q2, j), _col(t, _Q3, j),
-                                                _col(t, _Q4, j), _col(t, _NORMAL, j))
+                                                _col(t, _Q4, j), _col(t, _NORMAL, j), rc)
     return out
 
 
@@ -190,12 +190,12 @@ def _k_doublet_velocity(pts: nd2, t: nd2, mu: nd1, far2: ti.f64, use_far: ti.tem
 
 
 @ti.kernel
-def _k_source_velocity(pts: nd2, t: nd2, sigma: nd1, far2: ti.f64, use_far: ti.template(), out: nd2):
+def _k_source_velocity(pts: nd2, t: nd2, sigma: nd1, far2: ti.f64, use_far: ti.template(), rc: ti.f64, out: nd2):
     for i in range(pts.shape[0]):
         p = _v(pts, i)
         acc = vec3(0.0, 0.0, 0.0)
         for j in range(t.shape[1]):
-            acc += sigma[j] * _source_u(p, j, t, far2, use_far)
+            acc += sigma[j] * _source_u(p, j, t, far2, use_far, rc)
         for k in ti.static(range(3)):
             out[i, k] = acc[k]
 
@@ -314,9 +314,16 @@ def doublet_velocity(points, panels: PanelSet, mu, *, core: VortexCore = NO_CORE
                    float(core.radius), core.code, float(core.exponent))
 
 
-def source_velocity(points, panels: PanelSet, sigma, *, far_field_factor=None) -> np.ndarray:
-    """Velocity at each receiver of flat source panels of strengths ``sigma`` [m/s]; shape (M, 3). [m/s]"""
-    return _summed(_k_source_velocity, points, panels, sigma, "sigma", True, *_far(far_field_factor))
+def source_velocity(points, panels: PanelSet, sigma, *, far_field_factor=None, core: VortexCore = NO_CORE) -> np.ndarray:
+    """Velocity at each receiver of flat source panels of strengths ``sigma`` [m/s]; shape (M, 3). [m/s]
+
+    ``core.radius`` r_c > 0 regularises the edges' logarithms with the Plummer kernel
+    (:func:`tbem.kernels.elements.source_quad_velocity`); the point form beyond
+    ``far_field_factor`` panel diameters stays exact (the core changes a panel's field there by
+    about (r_c / r)², r >= 25 D).
+    """
+    return _summed(_k_source_velocity, points, panels, sigma, "sigma", True, *_far(far_field_factor),
+                   float(core.radius))
 
 
 def segment_velocity(points, starts, ends, gamma, *, core: VortexCore = NO_CORE) -> np.ndarray:

@@ -107,7 +107,15 @@ def _source_phi(p, table):
     return -INV_4PI * (acc - z * _quad_solid_angle(r, lengths))
 
 
-def _source_u(p, table):
+def _edge_log_cored(la, lb, d, core_radius):
+    if core_radius <= 0.0:
+        return _edge_log(la, lb, d)
+    a, b = np.sqrt(la * la + core_radius**2), np.sqrt(lb * lb + core_radius**2)
+    ok = d > 1e-300
+    return np.where(ok, np.log(np.where(ok, (a + b + d) / (a + b - d), 1.0)), 0.0)
+
+
+def _source_u(p, table, core_radius=0.0):
     r, lengths = _corner_offsets(p, table, ROW_PROJECTED)
     n = _normal(table)
     u = _scale(_quad_solid_angle(r, lengths), n)
@@ -115,7 +123,7 @@ def _source_u(p, table):
         ra, rb = r[e], r[(e + 1) % 4]
         edge = _sub(ra, rb)
         d = np.sqrt(_dot(edge, edge))
-        w = _edge_log(lengths[e], lengths[(e + 1) % 4], d) * _inv(d)
+        w = _edge_log_cored(lengths[e], lengths[(e + 1) % 4], d, core_radius) * _inv(d)
         c = _cross(edge, n)
         u = (u[0] + w * c[0], u[1] + w * c[1], u[2] + w * c[2])
     return _scale(INV_4PI, u)
@@ -283,11 +291,11 @@ def doublet_velocity(points, panels: PanelSet, mu, *, core: VortexCore = NO_CORE
     return _summed(lambda p: _with_far(_doublet_u(p, t, core), _point_doublet_u, p, t, far2), points, mu, True)
 
 
-def source_velocity(points, panels: PanelSet, sigma, *, far_field_factor=None) -> np.ndarray:
+def source_velocity(points, panels: PanelSet, sigma, *, far_field_factor=None, core: VortexCore = NO_CORE) -> np.ndarray:
     """NumPy twin of :func:`tbem.kernels.influence.source_velocity`."""
     sigma = as_strengths(sigma, panels.num_panels, "sigma")
-    far2, t = _far2(far_field_factor), panels.table
-    return _summed(lambda p: _with_far(_source_u(p, t), _point_source_u, p, t, far2), points, sigma, True)
+    far2, t, rc = _far2(far_field_factor), panels.table, float(core.radius)
+    return _summed(lambda p: _with_far(_source_u(p, t, rc), _point_source_u, p, t, far2), points, sigma, True)
 
 
 def segment_velocity(points, starts, ends, gamma, *, core: VortexCore = NO_CORE) -> np.ndarray:

@@ -75,7 +75,7 @@ def _panel(p, t: ti.template(), j, kind: ti.template(), rc: ti.f64, model: ti.te
         out[0] = doublet_quad_potential(p, _col(t, _C1, j), _col(t, _C2, j), _col(t, _C3, j), _col(t, _C4, j))
     else:
         out = source_quad_velocity(p, _col(t, _Q1, j), _col(t, _Q2, j), _col(t, _Q3, j), _col(t, _Q4, j),
-                                   _col(t, ROW_NORMAL, j))
+                                   _col(t, ROW_NORMAL, j), rc)
     return out
 
 
@@ -188,6 +188,10 @@ def tree_doublet_potential(points, tree: PanelTree, mu, *, theta: float, moments
     return _walk(DOUBLET_POTENTIAL, points, tree, mu, "mu", theta, NO_CORE, moments)[:, 0].copy()
 
 
-def tree_source_velocity(points, tree: PanelTree, sigma, *, theta: float, moments=None) -> np.ndarray:
-    """Velocity at each receiver of the source panels of ``tree``; shape (M, 3). [m/s]"""
-    return _walk(SOURCE_VELOCITY, points, tree, sigma, "sigma", theta, NO_CORE, moments)
+def tree_source_velocity(points, tree: PanelTree, sigma, *, theta: float, core: VortexCore = NO_CORE,
+                         moments=None) -> np.ndarray:
+    """Velocity at each receiver of the source panels of ``tree``; shape (M, 3). [m/s]
+
+    ``core.radius`` regularises the panels summed exactly (the Plummer edge law of
+    :func:`tbem.kernels.elements.source_quad_velocity`); the expansions stay exact."""
+    return _walk(SOURCE_VELOCITY, points, tree, sigma, "sigma", theta, core, moments)

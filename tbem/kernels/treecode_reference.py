@@ -144,11 +144,13 @@ def tree_doublet_potential(points, tree: PanelTree, mu, *, theta: float, moments
     return _tree_sum(points, tree, mu, mom, theta, lambda r, m: _dipole_terms(r, m)[0], ref._doublet_phi, False)
 
 
-def tree_source_velocity(points, tree: PanelTree, sigma, *, theta: float, moments=None) -> np.ndarray:
+def tree_source_velocity(points, tree: PanelTree, sigma, *, theta: float, core: VortexCore = NO_CORE,
+                         moments=None) -> np.ndarray:
     """NumPy twin of :func:`tbem.kernels.treecode.tree_source_velocity`."""
     sigma = as_strengths(sigma, tree.panels.num_panels, "sigma")
     mom = tree.charge_moments(sigma) if moments is None else moments
-    return _tree_sum(points, tree, sigma, mom, theta, _charge_velocity, ref._source_u, True)
+    rc = float(core.radius)
+    return _tree_sum(points, tree, sigma, mom, theta, _charge_velocity, lambda q, t: ref._source_u(q, t, rc), True)
 
 
 def dipole_moments(tree: PanelTree, mu) -> np.ndarray:
