@@ -21,7 +21,7 @@ install: $(STAMP)
 ## run: the default jobs: the steady case (s/c = 4, 5 deg) and the default flapping run; prints where files went
 run: $(STAMP)
 	$(BIN)/tbem steady --span-over-chord 4 --alpha-deg 5 --out $(OUT)/steady --overwrite
-	$(BIN)/tbem run --out $(OUT)/default --overwrite
+	$(BIN)/tbem run studies/cases/screening.toml --out $(OUT)/default --overwrite
 
 ## test: the default suite (slow convergence runs excluded), under ~10 minutes on 2 cores
 test: $(STAMP)

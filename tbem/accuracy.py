@@ -40,12 +40,19 @@ class MeasuredChange:
 #: 1.5% (eta) from the Richardson limit of the 48 / 96 / 192 rungs (docs/method.md §12.1).
 CONVERGED_CHORDWISE = 48
 
+#: The default numerics' chordwise mesh; with N_s 32 and 80 steps a period it is within 2% of
+#: converged on the default case (C_T +1.7%, eta +0.3%; docs/method.md §13.1).
+DEFAULT_CHORDWISE = 192
+
+#: Measured distance of C_T and eta above their chordwise limit (extrapolated from the 48 / 96 / 192
+#: rungs, order 1.1 in C_T) on the default case, N_s 16, 40 steps a period (docs/method.md §12.1).
+CHORDWISE_LIMIT_DISTANCE = {48: (0.048, 0.015), 96: (0.022, 0.005), 192: (0.011, 0.002)}
+
 #: Below this many panels per side the pressure-integrated thrust is far from converged
 #: (tens of % on coarse chordwise meshes, below 16 per side).
 COARSE_CHORDWISE = 20
 
 CHORDWISE_DEFAULT_CASE = MeasuredChange("chordwise 24 -> 48", "the default case", -0.055, -0.033)
-CHORDWISE_FINE = MeasuredChange("chordwise 48 -> 96", "the default case", -0.024, -0.010)
 CHORDWISE_PASSIVE_CASE = MeasuredChange("chordwise 20 -> 40", "the passive s/c = 4 paper case", -0.132, -0.110)
 
 #: Steps a period below which the active law's C_T and eta are not converged in the time step.

@@ -27,9 +27,9 @@ Example (the built-in default, :func:`default_case`)::
     phase_deg = 90.0      # pitch leads heave by 90 deg (feathering)
 
     [numerics]
-    chordwise = 20        # panels per side
-    spanwise = 16
-    steps_per_period = 40
+    chordwise = 192       # panels per side (the defaults: within 2% of converged, docs/method.md §13.1)
+    spanwise = 32
+    steps_per_period = 80
     periods = 3
     wake = "free"         # or "prescribed" (convected with U)
     core_radius = 0.05    # vortex core r_c [m]
@@ -208,9 +208,12 @@ class NumericsConfig:
     over which the youngest wake rows convect with the onset instead of rolling up (§5.3: the first
     cure of a dt drift that the cored sources now remove; its near sheet does not move with the fluid)."""
 
-    chordwise: int = 20
-    spanwise: int = 16
-    steps_per_period: int = 40
+    # The shortest setting within 2% of converged in C_T and eta on the default case (measured: C_T
+    # +1.7%, eta +0.3% of the extrapolated values; docs/method.md §13.1). About 95 s and 2 GiB on 2
+    # cores; studies/cases/screening.toml is the quick screening run (N_c 20, N_s 16, 40 steps).
+    chordwise: int = 192
+    spanwise: int = 32
+    steps_per_period: int = 80
     periods: int = 3
     wake: str = "free"
     core_radius: float | None = None
@@ -375,5 +378,5 @@ def load_case(path: str | Path) -> Case:
 
 def default_case() -> Case:
     """The built-in default: s/c = 4, h0 = c (h/c = 2), St = 0.3, harmonic pitch 30 deg at +90 deg,
-    coarse enough to run in about a minute on 2 cores."""
+    at the default numerics (within 2% of converged; about 95 s on 2 cores)."""
     return Case()

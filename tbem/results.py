@@ -23,10 +23,11 @@ import numpy as np
 from tbem._version import __version__
 from tbem.accuracy import (
     CHORDWISE_DEFAULT_CASE,
-    CHORDWISE_FINE,
+    CHORDWISE_LIMIT_DISTANCE,
     CHORDWISE_PASSIVE_CASE,
     COARSE_CHORDWISE,
     CONVERGED_CHORDWISE,
+    DEFAULT_CHORDWISE,
 )
 from tbem.kernels.backend import current_arch
 
@@ -163,15 +164,22 @@ def accuracy_warnings(case, law) -> list[str]:
     measured figures come from :mod:`tbem.accuracy`."""
     out = []
     nc = case.numerics.chordwise
+    defaults = (f"the default numerics (chordwise {DEFAULT_CHORDWISE}, spanwise 32, 80 steps a period) are within "
+                "2% of converged on the default case")
     if nc <= COARSE_CHORDWISE:
         out.append(f"chordwise = {nc} panels per side: the pressure-integrated thrust is over-predicted on coarse "
                    f"chordwise meshes (measured {CHORDWISE_PASSIVE_CASE.quote()}), so C_T and eta are screening "
-                   f"values; use >= {CONVERGED_CHORDWISE} (still {CHORDWISE_FINE.quote()}) and `tbem converge` "
-                   "for an error bar")
+                   f"values; {defaults}, and `tbem converge` gives an error bar")
     elif nc < CONVERGED_CHORDWISE:
         out.append(f"chordwise = {nc} panels per side: C_T and eta still change by more than 2% under chordwise "
-                   f"refinement (measured {CHORDWISE_DEFAULT_CASE.quote()}); use >= {CONVERGED_CHORDWISE} (still "
-                   f"{CHORDWISE_FINE.quote()}) and `tbem converge` for an error bar")
+                   f"refinement (measured {CHORDWISE_DEFAULT_CASE.quote()}); {defaults}, and `tbem converge` gives "
+                   "an error bar")
+    elif nc < DEFAULT_CHORDWISE:
+        rung = max(k for k in CHORDWISE_LIMIT_DISTANCE if k <= nc)
+        d_thrust, d_eta = CHORDWISE_LIMIT_DISTANCE[rung]
+        out.append(f"chordwise = {nc} panels per side: on the default case C_T and eta at {rung} per side are "
+                   f"{100 * d_thrust:.1f}% and {100 * d_eta:.1f}% above their chordwise limit (the chordwise "
+                   f"error is first order); {defaults}")
     return out + law.warnings(case)
 
 

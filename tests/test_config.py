@@ -1,5 +1,7 @@
 """Case files: defaults, round trip, and errors that name the bad key or value."""
 
+import dataclasses
+
 import pytest
 
 from tbem.config import Case, default_case, load_case
@@ -70,12 +72,17 @@ def test_bad_files(tmp_path):
 
 
 def test_paper_cases_load():
-    """studies/cases: the four wake cases of the paper (PPC K/rho 4 and 6, APC A = 7 deg)."""
+    """studies/cases: the four wake cases of the paper (PPC K/rho 4 and 6, APC A = 7 deg), and the
+    screening case that make run runs: the default case at N_c 20, N_s 16, 40 steps a period."""
     from pathlib import Path
 
     folder = Path(__file__).resolve().parents[1] / "studies" / "cases"
     cases = {p.stem: load_case(p) for p in sorted(folder.glob("*.toml"))}
-    assert set(cases) == {"ppc_s4_st03_k4", "ppc_s6_st03_k6", "apc_s4_st03_a7", "apc_s6_st03_a7"}
+    assert set(cases) == {"ppc_s4_st03_k4", "ppc_s6_st03_k6", "apc_s4_st03_a7", "apc_s6_st03_a7", "screening"}
+    screening = cases.pop("screening")
+    default = default_case()
+    assert dataclasses.replace(screening, numerics=default.numerics) == default
+    assert (screening.numerics.chordwise, screening.numerics.spanwise, screening.numerics.steps_per_period) == (20, 16, 40)
     for case in cases.values():
         assert case.strouhal == pytest.approx(0.3) and case.heave.amplitude == case.wing.chord
     assert cases["ppc_s6_st03_k6"].pitch.stiffness_over_density == 6.0

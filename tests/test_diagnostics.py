@@ -3,6 +3,7 @@ sphere, invariances, and real runs read back from their folders (rings, balances
 
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -238,7 +239,8 @@ def test_balances_close_on_a_short_real_run(tmp_path):
     route stayed at -3.99% and C_T moved by 3e-6 (docs/method.md §10.4). What is asserted of
     them is the bookkeeping: strict = shed rows + the older rows' drift, exactly."""
     out = tmp_path / "default"
-    assert tbem_main(["run", "--out", str(out), "--quiet", "--vtk-every", "0"]) == 0
+    screening = Path(__file__).resolve().parents[1] / "studies" / "cases" / "screening.toml"  # make run's case
+    assert tbem_main(["run", str(screening), "--out", str(out), "--quiet", "--vtk-every", "0"]) == 0
     b = balance(open_run(out))
     imp = b["impulse"]
     assert abs(imp["shed_relative_gap"]) < 0.06

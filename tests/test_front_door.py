@@ -279,11 +279,11 @@ def test_empty_case_file_is_noted(text, tmp_path, capsys, monkeypatch):
     note = f"tbem: note: case file {case} is empty: running the built-in default case"
     assert main(["check", str(case)]) == 0
     captured = capsys.readouterr()
-    assert note in captured.err and "chordwise = 20" in captured.out
+    assert note in captured.err and "chordwise = 192" in captured.out
     _interrupt_at(monkeypatch, 0)  # the default case, stopped before its first step
     assert main(["run", str(case), "--out", str(tmp_path / "o"), "--quiet"]) == 130
     captured = capsys.readouterr()
-    assert note in captured.err and "640 panels, 120 steps" in captured.out
+    assert note in captured.err and "12288 panels, 240 steps" in captured.out
 
 
 # 11 -----------------------------------------------------------------------------------------------
@@ -339,7 +339,7 @@ def test_check_json_and_default(tiny, capsys):
     assert data["memory_MiB"] == pytest.approx(expected, abs=0.06)
     assert main(["check", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
-    assert data["source"] == "built-in default case" and data["body_panels"] == 640 and data["steps"] == 120
+    assert data["source"] == "built-in default case" and data["body_panels"] == 12288 and data["steps"] == 240
 
 
 def test_check_bad_case_exits_2(tmp_path, capsys):

@@ -15,9 +15,10 @@ from pathlib import Path
 import pytest
 
 README = Path(__file__).resolve().parents[1] / "README.md"
+SCREENING = str(Path(__file__).resolve().parents[1] / "studies" / "cases" / "screening.toml")  # what make run runs
 COMMANDS = {
     "steady": ["steady", "--span-over-chord", "4", "--alpha-deg", "5", "--out", "{out}/steady"],
-    "run": ["run", "--out", "{out}/default", "--quiet"],
+    "run": ["run", SCREENING, "--out", "{out}/default", "--quiet"],
     # tbem-wake commands (diagnostics.cli) on the default run, which they run first
     "wake_rings": ["wake", "rings", "{out}/default"],
     "wake_balance": ["wake", "balance", "{out}/default"],
@@ -34,7 +35,7 @@ def _main(args):
 
     folder = Path(args[-1])
     if not (folder / "wake.nc").is_file():
-        assert main(["run", "--out", str(folder), "--quiet"]) == 0
+        assert main(["run", SCREENING, "--out", str(folder), "--quiet"]) == 0
     return wake_main(args[1:])
 BLOCK = re.compile(r"<!-- output: (\w+) -->\n```\n(.*?)```", re.S)
 TIMING = re.compile(r"\d+(\.\d+)? s(/step)?\b")
@@ -44,7 +45,7 @@ def printed(name: str, out_dir: Path, capsys) -> str:
     """What ``tbem <command>`` prints to stdout, with the output folder shown as ``runs``."""
     args = [a.format(out=out_dir) for a in COMMANDS[name]]
     if args[0] == "wake":
-        _main(["run", "--out", str(out_dir / "default"), "--quiet"])
+        _main(["run", SCREENING, "--out", str(out_dir / "default"), "--quiet"])
         capsys.readouterr()
     assert _main(args) == 0
     return capsys.readouterr().out.replace(str(out_dir), "runs")

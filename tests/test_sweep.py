@@ -363,10 +363,16 @@ def test_dask_local_cluster_gives_the_local_results(tmp_path):
 
 def test_case_hash_is_pinned():
     """A record's name must not change with an upgrade that leaves the case as it is: the hash of
-    this case (the built-in default with a passive law) is pinned. If a new case key with a default
-    changes it, every sweep re-runs: change the pin on purpose and say so in the release notes."""
-    case = Case.from_dict({"pitch": {"law": "passive", "stiffness_over_density": 4.0}})
+    this case (the built-in default with a passive law, at tbem 0.1.0's default numerics, written
+    out) is pinned. If a new case key with a default changes it, every sweep re-runs: change the pin
+    on purpose and say so in the release notes. A case that leaves the numerics to the defaults
+    changes hash when they change (0.2.0: N_c 192, N_s 32, 80 steps a period), as it must: it is
+    another case."""
+    numerics = {"chordwise": 20, "spanwise": 16, "steps_per_period": 40, "periods": 3}
+    case = Case.from_dict({"pitch": {"law": "passive", "stiffness_over_density": 4.0}, "numerics": numerics})
     assert case_hash(case) == "2d8aacb8e4c3ec4a"
+    implicit = Case.from_dict({"pitch": {"law": "passive", "stiffness_over_density": 4.0}})
+    assert case_hash(implicit) != case_hash(case)
 
 
 def test_a_missing_heave_series_is_named_not_hashed_by_its_path(tmp_path):
