@@ -41,7 +41,7 @@ class MeasuredChange:
 CONVERGED_CHORDWISE = 48
 
 #: The default numerics' chordwise mesh; with N_s 32 and 80 steps a period it is within 2% of
-#: converged on the default case (C_T +1.7%, eta +0.3%; docs/method.md §13.1).
+#: converged on the default case (C_T +1.8%, eta +0.3%; docs/method.md §13.1).
 DEFAULT_CHORDWISE = 192
 
 #: Measured distance of C_T and eta above their chordwise limit (extrapolated from the 48 / 96 / 192

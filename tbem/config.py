@@ -208,8 +208,8 @@ class NumericsConfig:
     over which the youngest wake rows convect with the onset instead of rolling up (§5.3: the first
     cure of a dt drift that the cored sources now remove; its near sheet does not move with the fluid)."""
 
-    # The shortest setting within 2% of converged in C_T and eta on the default case (measured: C_T
-    # +1.7%, eta +0.3% of the extrapolated values; docs/method.md §13.1). About 95 s and 2 GiB on 2
+    # The cheapest measured setting within 2% of converged in C_T and eta on the default case (C_T
+    # +1.8%, eta +0.3% of the extrapolated values; docs/method.md §13.1). About 95 s and 2 GiB on 2
     # cores; studies/cases/screening.toml is the quick screening run (N_c 20, N_s 16, 40 steps).
     chordwise: int = 192
     spanwise: int = 32

@@ -328,7 +328,8 @@ def test_animation_writes_every_saved_step(real_run, tmp_path):
 def test_momentum_balance_closes_on_the_shed_rows_at_the_converged_mesh(tmp_path):
     """The default kinematics at N_c 48, N_s 30, 80 steps a period, 4 periods (about a minute).
     Measured: the rows shed in the last period carry +0.85% / +1.33% of the pressure thrust's
-    impulse (two code versions whose sums differ in round-off order). The strict route (all rows)
+    impulse (two code versions whose sums differ in round-off order), +0.87% with the cored body
+    sources of tbem 0.2.0 (C_T 0.21443, strict route +8.9%, energy route -5.5%). The strict route (all rows)
     is +18% / +6.2%: the older rows' impulse drifts in the discrete roll-up (+148 N / +42 N of
     855 N), and by how much depends on the chaotic state of the old wake, so it is reported, not
     asserted; the shed route is what the wing's loads are checked against."""
@@ -408,7 +409,8 @@ def test_prescribed_wake_conserves_the_older_rows_impulse(tmp_path):
 def test_the_reciprocal_core_gives_the_same_loads_and_shed_rows_at_the_converged_mesh(tmp_path):
     """The same converged default case with the Rosenhead-Moore core (numerics.core_model), whose
     segment interactions are reciprocal: the rows shed in the period give -0.59% (measured in two
-    code versions alike) and C_T 0.21363 against Vatistas's 0.21368. Its strict route, every row,
+    code versions alike) and C_T 0.21363 against Vatistas's 0.21368 (tbem 0.1.0, exact body sources;
+    0.2.0 cores them and Vatistas gives 0.21443, against which the tolerance is set). Its strict route, every row,
     was +1.61% in one code version and +12.4% in the next (older-row drift +18.7 N, then +111 N):
     the old wake is chaotic (docs/method.md §10.4), so the reciprocal core alone does not close
     it, and it is reported, not asserted."""
@@ -416,4 +418,4 @@ def test_the_reciprocal_core_gives_the_same_loads_and_shed_rows_at_the_converged
                "core_model = \"rosenhead\"\n", "converged_rm")
     i = balance(run)["impulse"]
     assert abs(i["shed_relative_gap"]) < 0.03
-    assert run.summary["C_T"] == pytest.approx(0.21368, rel=5e-4)
+    assert run.summary["C_T"] == pytest.approx(0.21443, rel=5e-4)
