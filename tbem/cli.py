@@ -574,6 +574,11 @@ def _run_sweep(args) -> int:
         ("wall time", f"{report.wall_s:.1f} s ({report.executor})"),
         ("results", f"{args.out / 'results.nc'} (records in {args.out / 'cases'}, run folders in {args.out / 'runs'})"),
     ]
+    if report.other_versions:
+        made = ", ".join(f"{n} by tbem {v}" for v, n in sorted(report.other_versions.items()))
+        rows.append(("versions", f"warning: of the skipped cases {made}, not by this tbem {__version__}: their numbers "
+                                 "may differ (results.nc's tbem_version says which); delete their records "
+                                 "(cases/<hash>.json) to run them again"))
     for label, items in (("failed", report.failures), ("lost", report.lost_cases)):
         for k, (case, error) in enumerate(items[:5]):
             rows.append((label if k == 0 else "", f"{case}: {error}"))

@@ -281,6 +281,12 @@ def test_resume_runs_only_the_cases_without_a_record(passive_sweep, tmp_path):
     after = _mtimes(out)
     assert set(after) == set(before)
     assert [name for name in after if after[name] != before.get(name)] == [f"{lost.hash}.json"]
+    assert again.other_versions == {}
+    # A record another tbem version made is kept, not re-run, and reported (numbers may differ).
+    old = json.loads(record_path(out, lost.hash).read_text())
+    record_path(out, lost.hash).write_text(json.dumps({**old, "tbem_version": "0.1.0"}))
+    again = run_sweep(path, out, workers=2)
+    assert (again.ran, again.skipped) == (0, 4) and again.other_versions == {"0.1.0": 1}
 
 
 def test_retry_failed_runs_the_failed_cases_again(passive_sweep, tmp_path):

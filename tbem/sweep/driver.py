@@ -25,6 +25,7 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from tbem._version import __version__
 from tbem.resources import require_memory, simulation_memory
 from tbem.sweep.dataset import write_results
 from tbem.sweep.executors import connect, run_dask, run_local
@@ -60,6 +61,9 @@ class SweepReport:
         What ran the cases ("local, 2 worker processes" or "dask, tcp://...").
     failures, lost_cases : list of (str, str)
         (case by its axis values, error or reason) of this run's failed and lost cases.
+    other_versions : dict
+        {tbem version: count} of the skipped records that another tbem version made (their
+        numbers may differ from this version's; results.nc's ``tbem_version`` says which is which).
     status : dict
         {"ok": n, "failed": n, "missing": n} over the whole sweep, from the records.
     """
@@ -77,6 +81,7 @@ class SweepReport:
     failures: list = field(default_factory=list)
     lost_cases: list = field(default_factory=list)
     status: dict = field(default_factory=dict)
+    other_versions: dict = field(default_factory=dict)
 
     @property
     def complete(self) -> bool:
@@ -245,6 +250,10 @@ def run_sweep(sweep, out, *, workers: int | None = None, scheduler: str | None =
             _clean_tmp(out)  # what killed runs left (this run holds OUT: no one else writes there now)
             todo, skipped = plan(sweep, out, retry_failed=retry_failed)
             report.skipped, report.ran = len(skipped), len(todo)
+            for point in skipped:  # a resumed sweep may mix solver versions: say so (its records keep theirs)
+                version = (read_record(out, point.hash) or {}).get("tbem_version")
+                if version != __version__:
+                    report.other_versions[str(version)] = report.other_versions.get(str(version), 0) + 1
             report.executor = (f"local, {min(workers, max(len(todo), 1))} worker process(es)" if not remote else
                                f"dask, scheduler {scheduler or _address(client)}")
             points = {point.hash: point for point in todo}
