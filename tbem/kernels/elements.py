@@ -165,8 +165,8 @@ def source_quad_velocity(p: vec3, q1: vec3, q2: vec3, q3: vec3, q4: vec3, n: vec
     kernel ``(|x - y|² + r_c²)^(-1/2)``, i.e. the in-plane velocity of the panel under that
     kernel, exactly. The normal part ``Omega' n`` (bounded: the jump sigma/2 across the sheet)
     stays exact. The roll-up uses it at the wake nodes with the vortex core's radius (docs/method.md
-    §5.4): near a finite-angle TE the exact source velocity grows like ln(1/r) with the distance
-    r from the edge, which the cored doublet rings do not balance. ``r_c = 0`` is the exact law.
+    §5.4): near a finite-angle TE the exact source velocity carries the weak stagnation's ln(1/r),
+    r the distance from the TE, which released rows sampled at ~U dt. ``r_c = 0`` is the exact law.
     """
     r1 = p - q1
     r2 = p - q2

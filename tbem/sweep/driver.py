@@ -178,15 +178,15 @@ def _address(client) -> str:
 
 
 def plan(sweep: Sweep, out, *, retry_failed: bool = False) -> tuple[list, list]:
-    """(points to run, points skipped): a point without a record runs; one with a record is
-    skipped, unless ``retry_failed`` and its record says "failed"."""
+    """(points to run, (point, record) pairs skipped): a point without a record runs; one with a
+    record is skipped, unless ``retry_failed`` and its record says "failed"."""
     todo, skipped = [], []
     for point in sweep.points:
         record = read_record(out, point.hash)
         if record is None or (retry_failed and record["status"] == "failed"):
             todo.append(point)
         else:
-            skipped.append(point)
+            skipped.append((point, record))
     return todo, skipped
 
 
@@ -250,8 +250,8 @@ def run_sweep(sweep, out, *, workers: int | None = None, scheduler: str | None =
             _clean_tmp(out)  # what killed runs left (this run holds OUT: no one else writes there now)
             todo, skipped = plan(sweep, out, retry_failed=retry_failed)
             report.skipped, report.ran = len(skipped), len(todo)
-            for point in skipped:  # a resumed sweep may mix solver versions: say so (its records keep theirs)
-                version = (read_record(out, point.hash) or {}).get("tbem_version")
+            for _, record in skipped:  # a resumed sweep may mix solver versions: say so (its records keep theirs)
+                version = record.get("tbem_version")
                 if version != __version__:
                     report.other_versions[str(version)] = report.other_versions.get(str(version), 0) + 1
             report.executor = (f"local, {min(workers, max(len(todo), 1))} worker process(es)" if not remote else
