@@ -206,7 +206,9 @@ class NumericsConfig:
     ("vatistas", the default, or "rosenhead") regularises the roll-up's vortex segments (§5.4);
     ``near_wake_length`` [m] (None: 0, the whole free wake rolls up) is the length of travel at U
     over which the youngest wake rows convect with the onset instead of rolling up (§5.3: the first
-    cure of a dt drift that the cored sources now remove; its near sheet does not move with the fluid)."""
+    cure of a dt drift that the cored sources now remove; its near sheet does not move with the fluid);
+    ``free_wake_length`` [m] (None: unlimited) is the length of travel at U after which a wake row stops
+    rolling up and convects with the onset, a frozen far wake that still induces (§5.3)."""
 
     # The cheapest measured setting within 2% of converged in C_T and eta on the default case (C_T
     # +1.8%, eta +0.3% of the extrapolated values; docs/method.md §13.1). About 95 s and 2 GiB on 2
@@ -223,6 +225,7 @@ class NumericsConfig:
     fast_wake: str = "auto"
     core_model: str | None = None  # None: "vatistas" (kept out of to_dict, so case hashes stay)
     near_wake_length: float | None = None  # None: 0, the whole sheet rolls up (Case.near_wake_length)
+    free_wake_length: float | None = None  # None: unlimited, every row rolls up (Case.free_wake_length)
 
     def __post_init__(self):
         require_int("numerics.chordwise", self.chordwise, minimum=4)
@@ -245,6 +248,8 @@ class NumericsConfig:
             require_choice("numerics.core_model", self.core_model, CORE_MODEL_CHOICES)
         if self.near_wake_length is not None:
             require_real("numerics.near_wake_length", self.near_wake_length, minimum=0.0, unit="m")
+        if self.free_wake_length is not None:
+            require_positive("numerics.free_wake_length", self.free_wake_length, unit="m")
 
 
 @dataclass(frozen=True)
@@ -286,6 +291,13 @@ class Case:
         the whole free sheet rolls up; docs/method.md §5.3)."""
         nw = self.numerics.near_wake_length
         return 0.0 if nw is None else float(nw)
+
+    @property
+    def free_wake_length(self) -> float:
+        """Length of travel at U over which a wake row rolls up; older rows convect with the onset
+        [m] (default inf: the whole sheet rolls up; docs/method.md §5.3)."""
+        fw = self.numerics.free_wake_length
+        return math.inf if fw is None else float(fw)
 
     @property
     def core_radius(self) -> float:

@@ -17,6 +17,7 @@ Definitions (SI; forces on the wing by the fluid, frame A):
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 
@@ -134,6 +135,8 @@ def summary(sim) -> dict:
         "core_model": case.core_model,
         "near_wake_length": case.near_wake_length,
         "near_wake_steps": sim.near_wake_steps,
+        "free_wake_length": None if math.isinf(case.free_wake_length) else case.free_wake_length,
+        "free_wake_steps": sim.free_wake_steps,
         "wake_resolution": case.numerics.wake_resolution,
         "mid_span_symmetry": case.numerics.mid_span_symmetry,
         "solved_half_span": sim.symmetric,
@@ -211,8 +214,9 @@ def wake_attributes(sim) -> dict:
             "frequency": float(case.frequency), "dt": float(sim.dt),
             "steps_per_period": int(case.numerics.steps_per_period), "core_radius": float(case.core_radius),
             "core_model": case.core_model, "near_wake_length": float(case.near_wake_length),
+            "free_wake_length": float(case.free_wake_length),
             "fast_wake": case.numerics.fast_wake, "wake": case.numerics.wake, "pitch_law": case.pitch.law,
-            "units": "SI: density kg/m3, speed m/s, chord span heave_amplitude core_radius near_wake_length m, frequency Hz, dt s"}
+            "units": "SI: density kg/m3, speed m/s, chord span heave_amplitude core_radius near_wake_length free_wake_length m (inf: unlimited), frequency Hz, dt s"}
 
 
 def history_dataset(sim):

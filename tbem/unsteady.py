@@ -183,6 +183,10 @@ class Simulation:
         self.wake_resolution = nm.wake_resolution
         # Rows younger than this many steps convect with U e_x (numerics.near_wake_length; §5.3).
         self.near_wake_steps = int(round(case.near_wake_length / (self.speed * self.dt)))
+        # Rows that have made this many moves stop rolling up and convect with U e_x
+        # (numerics.free_wake_length; 0: never): a frozen far wake, not evaluated as receivers.
+        fw = case.free_wake_length
+        self.free_wake_steps = 0 if math.isinf(fw) else max(1, int(round(fw / (self.speed * self.dt))))
         self.subrow_edges = newest_panel_grading(
             self.body.te_panel_length() / (self.speed * self.dt) if self.body.num_strips else 1.0, nm.wake_resolution)
         mid = 0.5 * (self.subrow_edges[1:] + self.subrow_edges[:-1])
@@ -461,12 +465,18 @@ class Simulation:
             # rule for their first step), evaluated with the other free nodes in one call.
             te, far = self.newest_edges(state)
             points = np.concatenate([nodes, (0.5 * (te + far))[None]])  # (rows + 1, N_s + 1, 3)
+            # The far wake's rows (oldest first) that no longer roll up are not receivers.
+            frozen_rows = (int(np.count_nonzero(self.wake.moves[: nodes.shape[0]] >= self.free_wake_steps))
+                           if self.free_wake_steps else 0)
+            points = points[frozen_rows:]
             if self.mirror is not None:  # half the columns; the others are their images
                 points = points[:, self.mirror.column_representatives]
             velocity = self.wake_evaluator.velocity(points.reshape(-1, 3), doublets, [Sheet(body, result.sigma, (shape,), body_tree)])
             velocity = velocity.reshape(points.shape)
             if self.mirror is not None:
                 velocity = self.mirror.mirror_columns(velocity)
+            if frozen_rows:
+                velocity = np.concatenate([np.zeros((frozen_rows,) + velocity.shape[1:]), velocity])
             velocity[..., 0] += self.speed
             te_velocity = velocity[-1]
             velocity = velocity[:-1]

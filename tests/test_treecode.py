@@ -6,7 +6,16 @@ import pytest
 
 from tbem.kernels import PanelSet, VortexCore
 from tbem.kernels import treecode_reference as tref
-from tbem.kernels.tree import NODE_END, NODE_LEAF, NODE_SKIP, NODE_START, PanelTree, _second_area_moments
+from tbem.kernels.tree import (
+    CORE_CLEARANCE,
+    EXPANSION_BLEND,
+    NODE_END,
+    NODE_LEAF,
+    NODE_SKIP,
+    NODE_START,
+    PanelTree,
+    _second_area_moments,
+)
 from tbem.wake import sheet_corners
 from tbem.wake_evaluation import DirectEvaluator, Sheet, TreeEvaluator
 
@@ -159,18 +168,55 @@ def test_cluster_expansion_error_falls_like_distance_cubed(kernels, what):
     assert np.all((ratios > 7.0) & (ratios < 9.0)), ratios
 
 
+@pytest.mark.parametrize("blend", [EXPANSION_BLEND, 0.0])
 @pytest.mark.parametrize("what", ["doublet_velocity", "doublet_potential", "source_velocity"])
-def test_taichi_treecode_matches_numpy_twin(kernels, what):
+def test_taichi_treecode_matches_numpy_twin(kernels, what, blend):
     from tbem.kernels import treecode
 
     nodes, panels, mu = rolled_sheet(24, 8, length=6.0)
     tree = PanelTree.build(panels, [(24, 8)], leaf_size=4)
     rng = np.random.default_rng(3)
     points = nodes.reshape(-1, 3)[rng.choice(25 * 9, 40, replace=False)] + 0.01 * rng.standard_normal((40, 3))
-    extra = {"core": CORE} if what in ("doublet_velocity", "source_velocity") else {}
-    a = getattr(treecode, "tree_" + what)(points, tree, mu, theta=0.5, **extra)
-    b = getattr(tref, "tree_" + what)(points, tree, mu, theta=0.5, **extra)
+    # A core of 0.3 makes the clearance (CORE_CLEARANCE r_c = 1.2) open nodes that theta alone would take.
+    extra = {"core": VortexCore(0.3, "vatistas", 2.0)} if what in ("doublet_velocity", "source_velocity") else {}
+    a = getattr(treecode, "tree_" + what)(points, tree, mu, theta=0.5, blend=blend, **extra)
+    b = getattr(tref, "tree_" + what)(points, tree, mu, theta=0.5, blend=blend, **extra)
     np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-13 * np.max(np.abs(b)))
+
+
+@pytest.mark.parametrize("blend", [-0.1, 1.0, float("nan"), True])
+def test_an_invalid_blend_is_refused(kernels, blend):
+    from tbem.kernels import treecode
+
+    nodes, panels, mu = rolled_sheet(4, 4, length=2.0)
+    with pytest.raises(ValueError, match="blend"):
+        treecode.tree_doublet_potential(nodes.reshape(-1, 3), PanelTree.build(panels, [(4, 4)]), mu, theta=0.3,
+                                        blend=blend)
+
+
+def test_no_expansion_within_the_core_clearance(kernels):
+    """A cluster of tiny cored rings (like the newest panel's sub-rows at the TE) one core radius
+    from a receiver: theta alone would take its singular expansion there, O(1) wrong against the
+    cored rings; the clearance of CORE_CLEARANCE core radii sums it exactly. Beyond the clearance
+    the expansion's error is the truncation's plus the core's (r_c / h)^4 / 2."""
+    from tbem.kernels import treecode
+
+    x = np.linspace(0.0, 0.008, 5)
+    X, Z = np.meshgrid(x, x, indexing="ij")
+    nodes = np.stack([X, np.zeros_like(X), Z], -1)
+    panels = PanelSet.from_corners(sheet_corners(nodes))
+    mu = np.linspace(1.0, 2.0, 16)
+    tree = PanelTree.build(panels, [(4, 4)], leaf_size=1)
+    centre = np.array([0.004, 0.0, 0.004])
+    # (distance, tolerance, what the singular expansion would miss there: (r_c / h)^4 / 2 = 3% at 2 r_c)
+    for distance, tol, miss in ((0.05, 1e-12, 0.2), (0.1, 1e-12, 0.01), (0.6, 2e-3, 0.0)):
+        p = (centre + np.array([0.0, distance, 0.0]))[None]
+        assert np.sqrt(tree.geometry[3, 0]) < 0.3 * distance  # theta alone would expand the root
+        exact = kernels["taichi"].doublet_velocity(p, panels, mu, core=CORE)
+        fast = treecode.tree_doublet_velocity(p, tree, mu, theta=0.3, core=CORE)
+        singular = kernels["taichi"].doublet_velocity(p, panels, mu)
+        assert np.max(np.abs(fast - exact)) <= tol * np.max(np.abs(exact)), distance
+        assert np.max(np.abs(singular - exact)) >= miss * np.max(np.abs(exact)), distance
 
 
 def test_small_theta_is_the_exact_sum(kernels):
@@ -229,7 +275,7 @@ def test_the_treecode_is_smooth_in_the_receiver_position(kernels):
     """Along a line of 4001 receivers beside a sheet, the second differences of the treecode's
     potential are those of the exact potential (measured ratio 0.999): the blend of a node's
     expansion into its subtree leaves no jump where a receiver crosses rho = theta r. With a hard
-    switch (EXPANSION_BLEND -> 0) the ratio is 52. A smooth potential in the pose is what lets the
+    switch (blend 0) the ratio is 52. A smooth potential in the pose is what lets the
     strongly coupled pitch iteration converge to 1e-10 rad."""
     from tbem.kernels import treecode
 
@@ -237,7 +283,8 @@ def test_the_treecode_is_smooth_in_the_receiver_position(kernels):
     tree = PanelTree.build(panels, [(100, 30)])
     s = np.linspace(0.0, 1.0, 4001)
     line = np.array([0.5, 1.6, -1.0])[None] + s[:, None] * np.array([6.0, 0.0, 2.0])[None]
-    fast = treecode.tree_doublet_potential(line, tree, mu, theta=0.3)
-    exact = kernels["taichi"].doublet_potential(line, panels, mu)
-    ratio = np.max(np.abs(np.diff(fast, 2))) / np.max(np.abs(np.diff(exact, 2)))
-    assert ratio < 1.05
+    exact = np.max(np.abs(np.diff(kernels["taichi"].doublet_potential(line, panels, mu), 2)))
+    smooth = np.max(np.abs(np.diff(treecode.tree_doublet_potential(line, tree, mu, theta=0.3), 2))) / exact
+    hard = np.max(np.abs(np.diff(treecode.tree_doublet_potential(line, tree, mu, theta=0.3, blend=0.0), 2))) / exact
+    assert smooth < 1.05
+    assert hard > 10.0  # the jumps the blend removes

@@ -241,6 +241,39 @@ def test_the_young_wake_follows_the_trailing_edge_path_and_the_rest_rolls_up():
     assert np.max(np.abs(a[~young] - b[~young])) > 1e-3  # the older rows rolled up
 
 
+def test_the_far_wake_beyond_the_free_wake_length_convects_with_the_onset():
+    """numerics.free_wake_length: node rows that have made L / (U dt) moves stop rolling up and
+    move with U e_x (docs/method.md §5.3); the younger ones still roll up, and the frozen rows
+    still induce (the loads differ from a run whose old rows are gone)."""
+    numerics = dict(chordwise=6, spanwise=6, steps_per_period=16, periods=1, free_wake_length=2.0)
+    sim = Simulation(Case(numerics=NumericsConfig(**numerics)))
+    assert sim.free_wake_steps == 5  # U dt = 0.417 m
+    for _ in range(12):
+        sim.step()
+    before = sim.wake.active_nodes.copy()
+    moves = sim.wake.moves[: sim.wake.num_node_rows]
+    old = moves > sim.free_wake_steps  # frozen a step ago: Adams-Bashforth's history is the onset too
+    assert 0 < old.sum() < old.size
+    sim.step()
+    after = sim.wake.active_nodes[: before.shape[0]]
+    shift = np.array([sim.speed * sim.dt, 0.0, 0.0])
+    np.testing.assert_allclose(after[old], before[old] + shift, rtol=0, atol=1e-12)
+    young = moves < sim.free_wake_steps
+    assert np.min(np.linalg.norm(after[young] - before[young] - shift, axis=-1)) > 1e-6  # these still roll up
+    sim.run()
+    s = summary(sim)
+    assert s["free_wake_length"] == 2.0 and s["free_wake_steps"] == 5
+    assert Simulation(Case(numerics=NumericsConfig(**{**numerics, "free_wake_length": None}))).free_wake_steps == 0
+
+
+@pytest.mark.parametrize("value", [0.0, -1.0, float("nan")])
+def test_a_free_wake_length_that_is_not_positive_is_refused_by_name(value):
+    from tbem.validation import InputError
+
+    with pytest.raises(InputError, match="free_wake_length"):
+        NumericsConfig(free_wake_length=value)
+
+
 def test_a_negative_near_wake_length_is_refused_by_name():
     from tbem.validation import InputError
 

@@ -44,6 +44,15 @@ LEAF_SIZE = 8
 #: passive s/c = 6 case at 160 steps a period stopped at |d theta| = 2.6e-8 rad) and puts noise
 #: into dmu/dt.
 EXPANSION_BLEND = 0.1
+#: Core radii that a receiver keeps from every point of a cluster it takes as an expansion. The
+#: expansions are of the singular kernels, the near field of the cored ones: within a few core
+#: radii of a small cluster (the newest panel's sub-rows, the body's TE panels) the two differ by
+#: O(1), and a cored segment's field differs from the singular one by (r_c / h)^4 / 2 (Vatistas,
+#: n = 2) at a distance h. Measured on the passive s/c = 4 paper case's wake (N_c 20, N_s 30, 160
+#: steps a period, 2 periods: 12 510 doublet panels with the body, 5 120 receivers), the roll-up
+#: velocity's max-norm error relative to its largest value is 1.06e-2 at the TE without it, 2.8e-3
+#: with 4 (6% more time); the older rows' 1.6e-3 is the expansions' truncation (docs/method.md §5.7).
+CORE_CLEARANCE = 4.0
 
 # Rows of the node tables (structure of arrays, one column per node).
 NODE_START, NODE_END, NODE_SKIP, NODE_LEAF = 0, 1, 2, 3  # int table

@@ -27,6 +27,7 @@ from tbem.kernels.elements import (
 )
 from tbem.kernels.influence import _col, _v, nd1, nd2
 from tbem.kernels.panels import ROW_CORNERS, ROW_NORMAL, ROW_PROJECTED, as_points, as_strengths
+from tbem.kernels.tree import CORE_CLEARANCE
 from tbem.kernels.tree import EXPANSION_BLEND as BLEND
 from tbem.kernels.tree import PanelTree
 
@@ -83,18 +84,24 @@ MAX_DEPTH = 64  # of the blend stack: deeper than any tree (about log2(N / 8) a 
 
 
 @ti.func
-def _expansion_weight(rho2: ti.f64, theta2_r2: ti.f64) -> ti.f64:
+def _expansion_weight(rho2: ti.f64, r2: ti.f64, theta2: ti.f64, clear: ti.f64, blend: ti.f64) -> ti.f64:
+    """x = max(rho / (theta r), (rho + clear) / r): the expansion alone for x <= 1 - blend, the
+    subtree alone from x >= 1, a smoothstep between (blend 0: a hard switch)."""
     w = 0.0
-    if rho2 < theta2_r2:
-        x = ti.sqrt(rho2 / theta2_r2)  # in [0, 1)
-        y = ti.min(ti.max((1.0 - x) / BLEND, 0.0), 1.0)
-        w = y * y * (3.0 - 2.0 * y)
+    rho = ti.sqrt(rho2)
+    r = ti.sqrt(r2)
+    if r > 0.0 and ti.max(rho / ti.sqrt(theta2), rho + clear) < r:
+        x = ti.max(rho / ti.sqrt(theta2), rho + clear) / r
+        w = 1.0
+        if blend > 0.0:
+            y = ti.min(ti.max((1.0 - x) / blend, 0.0), 1.0)
+            w = y * y * (3.0 - 2.0 * y)
     return w
 
 
 @ti.kernel
 def _k_tree(pts: nd2, t: nd2, strength: nd1, perm: ni1, nodes: ni2, geo: nd2, mom: nd2, theta2: ti.f64,
-            kind: ti.template(), rc: ti.f64, model: ti.template(), expo: ti.f64, out: nd2):
+            clear: ti.f64, blend: ti.f64, kind: ti.template(), rc: ti.f64, model: ti.template(), expo: ti.f64, out: nd2):
     """The walk: expand a far node and skip its subtree, sum a near leaf exactly, open any other
     node (its first child is the next node); a node in the blend band is both, with weights w and
     1 - w, the subtree's weight kept on a small stack until the walk leaves it."""
@@ -112,7 +119,7 @@ def _k_tree(pts: nd2, t: nd2, strength: nd1, perm: ni1, nodes: ni2, geo: nd2, mo
                 top -= 1
                 scale = saved[top]
             r = p - _col(geo, 0, k)
-            w = _expansion_weight(geo[3, k], theta2 * r.dot(r))
+            w = _expansion_weight(geo[3, k], r.dot(r), theta2, clear, blend)
             if w > 0.0:
                 acc += (scale * w) * _cluster(r, mom, k, kind)
             if w >= 1.0:
@@ -142,22 +149,31 @@ def _check_theta(theta: float) -> float:
     return float(theta) ** 2
 
 
-def _walk(kind, points, tree: PanelTree, strengths, name, theta, core, moments):
+def check_blend(blend: float) -> float:
+    """``blend`` as a float in [0, 1), or a ValueError naming it (0 is the hard switch)."""
+    if isinstance(blend, bool) or not (np.isfinite(blend) and 0.0 <= blend < 1.0):
+        raise ValueError(f"blend = {blend!r} is invalid: the blend width must lie in [0, 1) (0: a hard switch)")
+    return float(blend)
+
+
+def _walk(kind, points, tree: PanelTree, strengths, name, theta, core, moments, blend):
     backend.require_initialized()
     pts = as_points(points)
     weights = as_strengths(strengths, tree.panels.num_panels, name)
     theta2 = _check_theta(theta)
+    blend = check_blend(blend)
     out = np.zeros((pts.shape[0], 3))
     if out.size and weights.size:
         if moments is None:
             moments = tree.charge_moments(weights) if kind == SOURCE_VELOCITY else tree.dipole_moments(weights)
-        _k_tree(pts, tree.panels.table, weights, tree.perm, tree.nodes, tree.geometry, moments, theta2, kind,
+        _k_tree(pts, tree.panels.table, weights, tree.perm, tree.nodes, tree.geometry, moments, theta2,
+                CORE_CLEARANCE * float(core.radius), blend, kind,
                 float(core.radius), core.code, float(core.exponent), out)
     return out
 
 
 def tree_doublet_velocity(points, tree: PanelTree, mu, *, theta: float, core: VortexCore = NO_CORE,
-                          moments=None) -> np.ndarray:
+                          moments=None, blend: float = BLEND) -> np.ndarray:
     """Velocity at each receiver of the doublet panels of ``tree`` (vortex rings near, clusters far).
 
     Parameters
@@ -174,24 +190,28 @@ def tree_doublet_velocity(points, tree: PanelTree, mu, *, theta: float, core: Vo
         Regularisation of the rings summed exactly.
     moments : ndarray or None
         ``tree.dipole_moments(mu)``, if already computed.
+    blend : float
+        Width of the blend between a node's expansion and its subtree, in rho / (theta r)
+        (:data:`tbem.kernels.tree.EXPANSION_BLEND`); 0 is a hard switch, not smooth in the receiver.
 
     Returns
     -------
     ndarray of shape (M, 3)
         Induced velocity. [m/s]
     """
-    return _walk(DOUBLET_VELOCITY, points, tree, mu, "mu", theta, core, moments)
+    return _walk(DOUBLET_VELOCITY, points, tree, mu, "mu", theta, core, moments, blend)
 
 
-def tree_doublet_potential(points, tree: PanelTree, mu, *, theta: float, moments=None) -> np.ndarray:
+def tree_doublet_potential(points, tree: PanelTree, mu, *, theta: float, moments=None,
+                           blend: float = BLEND) -> np.ndarray:
     """Potential at each receiver of the doublet panels of ``tree``; shape (M,). [m²/s]"""
-    return _walk(DOUBLET_POTENTIAL, points, tree, mu, "mu", theta, NO_CORE, moments)[:, 0].copy()
+    return _walk(DOUBLET_POTENTIAL, points, tree, mu, "mu", theta, NO_CORE, moments, blend)[:, 0].copy()
 
 
 def tree_source_velocity(points, tree: PanelTree, sigma, *, theta: float, core: VortexCore = NO_CORE,
-                         moments=None) -> np.ndarray:
+                         moments=None, blend: float = BLEND) -> np.ndarray:
     """Velocity at each receiver of the source panels of ``tree``; shape (M, 3). [m/s]
 
     ``core.radius`` regularises the panels summed exactly (the Plummer edge law of
     :func:`tbem.kernels.elements.source_quad_velocity`); the expansions stay exact."""
-    return _walk(SOURCE_VELOCITY, points, tree, sigma, "sigma", theta, core, moments)
+    return _walk(SOURCE_VELOCITY, points, tree, sigma, "sigma", theta, core, moments, blend)

@@ -13,21 +13,27 @@ import numpy as np
 from tbem.kernels import reference as ref
 from tbem.kernels.core import NO_CORE, VortexCore
 from tbem.kernels.panels import as_points, as_strengths
+from tbem.kernels.tree import CORE_CLEARANCE
 from tbem.kernels.tree import EXPANSION_BLEND as BLEND
 from tbem.kernels.tree import NODE_END, NODE_LEAF, NODE_RADIUS2, NODE_SKIP, NODE_START, PanelTree
 
 INV_4PI = 1.0 / (4.0 * np.pi)
 
 
-def _weight(rho2, theta2_r2):
-    """The expansion's weight: 1 far, 0 near, a smoothstep over the band (EXPANSION_BLEND)."""
-    if not rho2 < theta2_r2:
+def _weight(rho2, r2, theta2, clear, blend):
+    """The expansion's weight: 1 far, 0 near, a smoothstep over the band of width blend (0: a step)
+    in x = max(rho / (theta r), (rho + clear) / r)."""
+    rho, r = np.sqrt(rho2), np.sqrt(r2)
+    if not max(rho / np.sqrt(theta2), rho + clear) < r:
         return 0.0
-    y = min(max((1.0 - np.sqrt(rho2 / theta2_r2)) / BLEND, 0.0), 1.0)
+    if blend == 0.0:
+        return 1.0
+    x = max(rho / np.sqrt(theta2), rho + clear) / r
+    y = min(max((1.0 - x) / blend, 0.0), 1.0)
     return y * y * (3.0 - 2.0 * y)
 
 
-def _walk(p, tree: PanelTree, theta2: float):
+def _walk(p, tree: PanelTree, theta2: float, blend: float, clear: float = 0.0):
     """(node indices, their weights), (near panel indices, their weights) for receiver p."""
     nodes, geo = tree.nodes, tree.geometry
     accepted, weights, near, near_w = [], [], [], []
@@ -37,7 +43,7 @@ def _walk(p, tree: PanelTree, theta2: float):
         while stack and k >= stack[-1][0]:
             scale = stack.pop()[1]
         r = p - geo[0:3, k]
-        w = _weight(geo[NODE_RADIUS2, k], theta2 * float(r @ r))
+        w = _weight(geo[NODE_RADIUS2, k], float(r @ r), theta2, clear, blend)
         if w > 0.0:
             accepted.append(k)
             weights.append(scale * w)
@@ -114,13 +120,15 @@ def _near(element, p, tree, near, weights):
     return float((v @ w)[0])
 
 
-def _tree_sum(points, tree, weights, mom, theta, far, element, vector):
-    """Per receiver: the walk, then far(r, moments) of the weighted nodes plus the near panels."""
+def _tree_sum(points, tree, weights, mom, theta, far, element, vector, blend, clear=0.0):
+    """Per receiver: the walk, then far(r, moments) of the weighted nodes plus the near panels
+    (clusters nearer than ``clear`` to the receiver are opened)."""
     theta2 = float(theta) ** 2
+    blend = float(blend)
     pts = as_points(points)
     out = np.zeros((pts.shape[0], 3) if vector else pts.shape[0])
     for i, p in enumerate(pts):
-        (nodes, w), near = _walk(p, tree, theta2)
+        (nodes, w), near = _walk(p, tree, theta2, blend, clear)
         if nodes.size:
             out[i] += w @ far(p - tree.geometry[0:3, nodes].T, mom[:, nodes])
         if near[0].size:
@@ -129,28 +137,31 @@ def _tree_sum(points, tree, weights, mom, theta, far, element, vector):
 
 
 def tree_doublet_velocity(points, tree: PanelTree, mu, *, theta: float, core: VortexCore = NO_CORE,
-                          moments=None) -> np.ndarray:
+                          moments=None, blend: float = BLEND) -> np.ndarray:
     """NumPy twin of :func:`tbem.kernels.treecode.tree_doublet_velocity`."""
     mu = as_strengths(mu, tree.panels.num_panels, "mu")
     mom = tree.dipole_moments(mu) if moments is None else moments
     return _tree_sum(points, tree, mu, mom, theta, lambda r, m: _dipole_terms(r, m)[1],
-                     lambda q, t: ref._doublet_u(q, t, core), True)
+                     lambda q, t: ref._doublet_u(q, t, core), True, blend, CORE_CLEARANCE * float(core.radius))
 
 
-def tree_doublet_potential(points, tree: PanelTree, mu, *, theta: float, moments=None) -> np.ndarray:
+def tree_doublet_potential(points, tree: PanelTree, mu, *, theta: float, moments=None,
+                           blend: float = BLEND) -> np.ndarray:
     """NumPy twin of :func:`tbem.kernels.treecode.tree_doublet_potential`."""
     mu = as_strengths(mu, tree.panels.num_panels, "mu")
     mom = tree.dipole_moments(mu) if moments is None else moments
-    return _tree_sum(points, tree, mu, mom, theta, lambda r, m: _dipole_terms(r, m)[0], ref._doublet_phi, False)
+    return _tree_sum(points, tree, mu, mom, theta, lambda r, m: _dipole_terms(r, m)[0], ref._doublet_phi, False,
+                     blend)
 
 
 def tree_source_velocity(points, tree: PanelTree, sigma, *, theta: float, core: VortexCore = NO_CORE,
-                         moments=None) -> np.ndarray:
+                         moments=None, blend: float = BLEND) -> np.ndarray:
     """NumPy twin of :func:`tbem.kernels.treecode.tree_source_velocity`."""
     sigma = as_strengths(sigma, tree.panels.num_panels, "sigma")
     mom = tree.charge_moments(sigma) if moments is None else moments
     rc = float(core.radius)
-    return _tree_sum(points, tree, sigma, mom, theta, _charge_velocity, lambda q, t: ref._source_u(q, t, rc), True)
+    return _tree_sum(points, tree, sigma, mom, theta, _charge_velocity, lambda q, t: ref._source_u(q, t, rc), True, blend,
+                     CORE_CLEARANCE * rc)
 
 
 def dipole_moments(tree: PanelTree, mu) -> np.ndarray:
