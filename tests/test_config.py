@@ -87,3 +87,6 @@ def test_paper_cases_load():
         assert case.strouhal == pytest.approx(0.3) and case.heave.amplitude == case.wing.chord
     assert cases["ppc_s6_st03_k6"].pitch.stiffness_over_density == 6.0
     assert cases["apc_s4_st03_a7"].pitch.a_max_deg == 7.0
+    for name, case in cases.items():  # the active law needs 80 steps a period (docs/method.md §12.4)
+        assert case.numerics.steps_per_period == (80 if name.startswith("apc") else 40)
+        assert case.free_wake_length == pytest.approx(case.flow.speed / case.frequency, rel=1e-3)  # one period
