@@ -101,7 +101,8 @@ def _expansion_weight(rho2: ti.f64, r2: ti.f64, theta2: ti.f64, clear: ti.f64, b
 
 @ti.kernel
 def _k_tree(pts: nd2, t: nd2, strength: nd1, perm: ni1, nodes: ni2, geo: nd2, mom: nd2, theta2: ti.f64,
-            clear: ti.f64, blend: ti.f64, kind: ti.template(), rc: ti.f64, model: ti.template(), expo: ti.f64, out: nd2):
+            clear: ti.f64, blend: ti.f64, kind: ti.template(), rc: ti.f64, model: ti.template(), expo: ti.f64,
+            out: nd2):
     """The walk: expand a far node and skip its subtree, sum a near leaf exactly, open any other
     node (its first child is the next node); a node in the blend band is both, with weights w and
     1 - w, the subtree's weight kept on a small stack until the walk leaves it."""

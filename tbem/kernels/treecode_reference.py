@@ -160,8 +160,8 @@ def tree_source_velocity(points, tree: PanelTree, sigma, *, theta: float, core: 
     sigma = as_strengths(sigma, tree.panels.num_panels, "sigma")
     mom = tree.charge_moments(sigma) if moments is None else moments
     rc = float(core.radius)
-    return _tree_sum(points, tree, sigma, mom, theta, _charge_velocity, lambda q, t: ref._source_u(q, t, rc), True, blend,
-                     CORE_CLEARANCE * rc)
+    return _tree_sum(points, tree, sigma, mom, theta, _charge_velocity, lambda q, t: ref._source_u(q, t, rc), True,
+                     blend, CORE_CLEARANCE * rc)
 
 
 def dipole_moments(tree: PanelTree, mu) -> np.ndarray:
