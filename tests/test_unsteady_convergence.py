@@ -90,18 +90,22 @@ def test_time_convergence_without_a_knob_prescribed_wake():
 
 
 def test_time_convergence_free_wake_observed_order():
-    """Free wake, body sources cored at the wake nodes (docs/method.md §5.4): C_T 0.28748, 0.28693,
-    0.28688 at 40 / 80 / 160 steps a period, changes falling by 0.09 (with exact sources they fell
-    by 0.63 only: 0.28722, 0.28627, 0.28567). Tolerances, the convergence issue's: each change at
-    most 0.6 of the one before (observed order >= 0.74) and 40 steps within 2% of the Richardson
-    limit (measured 0.2%). eta moves by 0.02% in all on this mesh (0.91346, 0.91330, 0.91318: ratio
-    0.75); at N_c 24 and 96 its ratios are 0.25-0.37 (docs/method.md §12.2). Here its changes must
-    shrink and stay below 0.05%."""
+    """Free wake, body sources cored at the wake nodes (docs/method.md §5.4), direct sums: C_T
+    0.287474, 0.286928, 0.286890 at 40 / 80 / 160 steps a period, changes falling by 0.07 (with exact
+    sources they fell by 0.63 only: 0.28722, 0.28627, 0.28567). Tolerances, the convergence issue's:
+    each change at most 0.6 of the one before (observed order >= 0.74) and 40 steps within 2% of the
+    Richardson limit (measured 0.2%). eta moves by 0.025% in all on this mesh (0.913441, 0.913318,
+    0.913207: changes 1.23e-4, 1.11e-4); at N_c 24 and 96 its ratios are 0.25-0.37 (docs/method.md
+    §12.2). Here its changes must shrink and stay below 0.05%. The direct sums keep the treecode out
+    of a test of the time discretisation: with fast_wake = "auto" the runs switch to the treecode
+    at 1500 panels, at a different step for each rung, and eta's changes (1.57e-4, 1.97e-4) are then
+    ordered by that switch's 1e-4 noise, not by the step."""
     from tbem.convergence import richardson
 
     ct, eta = [], []
     for steps in (40, 80, 160):
-        sim = Simulation(Case(numerics=NumericsConfig(**{**COARSE, "wake": "free", "steps_per_period": steps})))
+        sim = Simulation(Case(numerics=NumericsConfig(**{**COARSE, "wake": "free", "steps_per_period": steps,
+                                                           "fast_wake": "off"})))
         sim.run()
         s = summary(sim)
         ct.append(s["C_T"])
