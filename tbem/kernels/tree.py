@@ -51,7 +51,8 @@ EXPANSION_BLEND = 0.1
 #: n = 2) at a distance h. Measured on the passive s/c = 4 paper case's wake (N_c 20, N_s 30, 160
 #: steps a period, 2 periods: 12 510 doublet panels with the body, 5 120 receivers), the roll-up
 #: velocity's max-norm error relative to its largest value is 1.06e-2 at the TE without it, 2.8e-3
-#: with 4 (6% more time); the older rows' 1.6e-3 is the expansions' truncation (docs/method.md §5.7).
+#: with 4 (about 2% more time: 0.36 s a call); the older rows' 1.6e-3 is the expansions'
+#: truncation (docs/method.md §5.7).
 CORE_CLEARANCE = 4.0
 
 # Rows of the node tables (structure of arrays, one column per node).

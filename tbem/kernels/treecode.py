@@ -84,23 +84,23 @@ MAX_DEPTH = 64  # of the blend stack: deeper than any tree (about log2(N / 8) a 
 
 
 @ti.func
-def _expansion_weight(rho2: ti.f64, r2: ti.f64, theta2: ti.f64, clear: ti.f64, blend: ti.f64) -> ti.f64:
-    """x = max(rho / (theta r), (rho + clear) / r): the expansion alone for x <= 1 - blend, the
-    subtree alone from x >= 1, a smoothstep between (blend 0: a hard switch)."""
+def _expansion_weight(rho2: ti.f64, r2: ti.f64, theta: ti.f64, clear: ti.f64, blend: ti.f64) -> ti.f64:
+    """With the node's reach a = max(rho / theta, rho + clear) and x = a / r: the expansion alone
+    for x <= 1 - blend, the subtree alone from x >= 1, a smoothstep between (blend 0: a hard
+    switch). One square root a visited node; the second only in the blend band."""
     w = 0.0
     rho = ti.sqrt(rho2)
-    r = ti.sqrt(r2)
-    if r > 0.0 and ti.max(rho / ti.sqrt(theta2), rho + clear) < r:
-        x = ti.max(rho / ti.sqrt(theta2), rho + clear) / r
+    reach = ti.max(rho / theta, rho + clear)
+    if reach * reach < r2:
         w = 1.0
         if blend > 0.0:
-            y = ti.min(ti.max((1.0 - x) / blend, 0.0), 1.0)
+            y = ti.min(ti.max((1.0 - reach / ti.sqrt(r2)) / blend, 0.0), 1.0)
             w = y * y * (3.0 - 2.0 * y)
     return w
 
 
 @ti.kernel
-def _k_tree(pts: nd2, t: nd2, strength: nd1, perm: ni1, nodes: ni2, geo: nd2, mom: nd2, theta2: ti.f64,
+def _k_tree(pts: nd2, t: nd2, strength: nd1, perm: ni1, nodes: ni2, geo: nd2, mom: nd2, theta: ti.f64,
             clear: ti.f64, blend: ti.f64, kind: ti.template(), rc: ti.f64, model: ti.template(), expo: ti.f64,
             out: nd2):
     """The walk: expand a far node and skip its subtree, sum a near leaf exactly, open any other
@@ -120,7 +120,7 @@ def _k_tree(pts: nd2, t: nd2, strength: nd1, perm: ni1, nodes: ni2, geo: nd2, mo
                 top -= 1
                 scale = saved[top]
             r = p - _col(geo, 0, k)
-            w = _expansion_weight(geo[3, k], r.dot(r), theta2, clear, blend)
+            w = _expansion_weight(geo[3, k], r.dot(r), theta, clear, blend)
             if w > 0.0:
                 acc += (scale * w) * _cluster(r, mom, k, kind)
             if w >= 1.0:
@@ -147,10 +147,10 @@ def _k_tree(pts: nd2, t: nd2, strength: nd1, perm: ni1, nodes: ni2, geo: nd2, mo
 def _check_theta(theta: float) -> float:
     if not (np.isfinite(theta) and 0.0 < theta < 1.0):
         raise ValueError(f"theta = {theta!r} is invalid: the opening ratio must lie in (0, 1)")
-    return float(theta) ** 2
+    return float(theta)
 
 
-def check_blend(blend: float) -> float:
+def _check_blend(blend: float) -> float:
     """``blend`` as a float in [0, 1), or a ValueError naming it (0 is the hard switch)."""
     if isinstance(blend, bool) or not (np.isfinite(blend) and 0.0 <= blend < 1.0):
         raise ValueError(f"blend = {blend!r} is invalid: the blend width must lie in [0, 1) (0: a hard switch)")
@@ -161,13 +161,13 @@ def _walk(kind, points, tree: PanelTree, strengths, name, theta, core, moments, 
     backend.require_initialized()
     pts = as_points(points)
     weights = as_strengths(strengths, tree.panels.num_panels, name)
-    theta2 = _check_theta(theta)
-    blend = check_blend(blend)
+    theta = _check_theta(theta)
+    blend = _check_blend(blend)
     out = np.zeros((pts.shape[0], 3))
     if out.size and weights.size:
         if moments is None:
             moments = tree.charge_moments(weights) if kind == SOURCE_VELOCITY else tree.dipole_moments(weights)
-        _k_tree(pts, tree.panels.table, weights, tree.perm, tree.nodes, tree.geometry, moments, theta2,
+        _k_tree(pts, tree.panels.table, weights, tree.perm, tree.nodes, tree.geometry, moments, theta,
                 CORE_CLEARANCE * float(core.radius), blend, kind,
                 float(core.radius), core.code, float(core.exponent), out)
     return out

@@ -22,14 +22,14 @@ INV_4PI = 1.0 / (4.0 * np.pi)
 
 def _weight(rho2, r2, theta2, clear, blend):
     """The expansion's weight: 1 far, 0 near, a smoothstep over the band of width blend (0: a step)
-    in x = max(rho / (theta r), (rho + clear) / r)."""
-    rho, r = np.sqrt(rho2), np.sqrt(r2)
-    if not max(rho / np.sqrt(theta2), rho + clear) < r:
+    in x = a / r, with the node's reach a = max(rho / theta, rho + clear)."""
+    rho = np.sqrt(rho2)
+    reach = max(rho / np.sqrt(theta2), rho + clear)
+    if not reach * reach < r2:
         return 0.0
     if blend == 0.0:
         return 1.0
-    x = max(rho / np.sqrt(theta2), rho + clear) / r
-    y = min(max((1.0 - x) / blend, 0.0), 1.0)
+    y = min(max((1.0 - reach / np.sqrt(r2)) / blend, 0.0), 1.0)
     return y * y * (3.0 - 2.0 * y)
 
 
