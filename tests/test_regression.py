@@ -15,8 +15,9 @@ from regression_cases import CASES, DATA, run
 
 RTOL = 1e-9
 #: Results that vanish by the mid-span symmetry: their pinned digits are round-off, so they are
-#: checked to be round-off (below 1e-10 of the force scale), not compared.
-ZERO_BY_SYMMETRY = ("side_force_mean", ("final_force", 2))
+#: checked to be round-off (below 1e-10 of the force scale), not compared. The steady wing's side
+#: force coefficient CY is one of them: its pinned 9.1e-18 read 9.5e-18 with numpy 2.4.6's wheels.
+ZERO_BY_SYMMETRY = ("side_force_mean", ("final_force", 2), "CY")
 
 
 def _split_symmetry_zeros(result: dict) -> tuple[dict, list[float]]:
