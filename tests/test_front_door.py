@@ -8,6 +8,7 @@ import math
 import os
 import stat
 
+import numpy as np
 import pytest
 
 import tbem.geometry.wing
@@ -390,3 +391,21 @@ def test_diverged_run_exits_1_with_the_message(tiny, tmp_path, capsys, monkeypat
     err = capsys.readouterr().err
     assert "tbem: run diverged: step 2 (t = 0.8 s)" in err and "no summary was written" in err
     assert not (tmp_path / "o" / "summary.json").exists()
+
+
+def test_taichi_front_end_keeps_a_short_source_position(kernels):
+    """tbem's init replaces the source excerpt Taichi formats for every kernel statement (2 s a
+    process) with its file and line: a compile error still names where it is."""
+    import taichi as ti
+
+    from tbem.kernels.backend import _short_source_positions
+
+    assert _short_source_positions()
+
+    @ti.kernel
+    def broken(x: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+        for i in range(x.shape[0]):
+            x[i] = undefined_name  # noqa: F821
+
+    with pytest.raises(Exception, match=r"test_front_door\.py.*line \d+"):
+        broken(np.zeros(3))

@@ -37,6 +37,34 @@ def is_initialized() -> bool:
     return impl.get_runtime().prog is not None
 
 
+def _short_source_positions() -> bool:
+    """Make Taichi's front end record a kernel statement's position as one line (file, line,
+    function) instead of the source excerpt with a caret line that it formats with ``textwrap``
+    for every AST node, whether or not an error ever needs it. Measured on tbem's kernels: 2.0 s
+    of the 5.4 s that a process spends bringing its kernels in from the offline cache (the cache
+    keys do not change). Set ``TBEM_TAICHI_SOURCE_HINTS=1`` to keep Taichi's full messages (a
+    Taichi compile error then shows the offending source). Returns whether the shortcut is on;
+    it is skipped, and Taichi left alone, where its front end is not the one it was written for."""
+    if os.environ.get("TBEM_TAICHI_SOURCE_HINTS", "0") not in ("", "0"):
+        return False
+    try:
+        from taichi.lang.ast.ast_transformer_utils import ASTTransformerContext
+    except ImportError:  # pragma: no cover - another Taichi layout
+        return False
+    original = getattr(ASTTransformerContext, "get_pos_info", None)
+    if original is None or tuple(ti.__version__)[:2] != (1, 7):  # (1, 7, 4)
+        return False
+    if getattr(original, "_tbem_short", False):
+        return True
+
+    def get_pos_info(self, node):
+        return f'File "{self.file}", line {node.lineno + self.lineno_offset}, in {self.func.func.__name__}\n'
+
+    get_pos_info._tbem_short = True
+    ASTTransformerContext.get_pos_info = get_pos_info
+    return True
+
+
 def init(arch: str = "cpu", threads: int | None = None, *, offline_cache: bool = True) -> None:
     """Initialise Taichi in float64 for tbem's kernels (idempotent within a process).
 
@@ -48,7 +76,9 @@ def init(arch: str = "cpu", threads: int | None = None, *, offline_cache: bool =
     threads : int or None
         CPU threads (``cpu_max_num_threads``); None uses all cores, or ``TBEM_THREADS`` if set.
     offline_cache : bool
-        Keep compiled kernels on disk between processes (about 0.5 s per start instead of ~5 s).
+        Keep compiled kernels on disk between processes (Taichi's front end still runs: about
+        3.5 s a process for the kernels of a flapping run, with the short source positions of
+        :func:`_short_source_positions`).
     """
     if arch not in ARCHES:
         raise ValueError(f"arch = {arch!r} is unknown: choose one of {sorted(ARCHES)}")
@@ -65,6 +95,7 @@ def init(arch: str = "cpu", threads: int | None = None, *, offline_cache: bool =
         if threads < 1:
             raise ValueError(f"threads = {threads} is invalid: it must be >= 1")
         kwargs["cpu_max_num_threads"] = int(threads)
+    _short_source_positions()
     with contextlib.redirect_stdout(sys.stderr):  # "[Taichi] Starting on arch=..." is a log line
         ti.init(arch=getattr(ti, ARCHES[arch]), **kwargs)
     running = current_arch()
