@@ -288,3 +288,87 @@ def test_the_treecode_is_smooth_in_the_receiver_position(kernels):
     hard = np.max(np.abs(np.diff(treecode.tree_doublet_potential(line, tree, mu, theta=0.3, blend=0.0), 2))) / exact
     assert smooth < 1.05
     assert hard > 10.0  # the jumps the blend removes
+
+
+def test_auto_switches_by_receiver_panel_pairs():
+    """``fast_wake = "auto"`` takes the treecode from its measured crossovers in receiver-panel
+    pairs (AUTO_TREE_PAIRS), each evaluation kind with its own: many panels seen by few receivers
+    stay on the direct sum, and the same panels seen by many receivers go to the treecode."""
+    from tbem.wake_evaluation import AUTO_TREE_PAIRS, AutoEvaluator
+
+    class Named:
+        def __init__(self, name):
+            self.name = name
+
+        def potential(self, points, doublets):
+            return self.name
+
+        def velocity(self, points, doublets, sources=()):
+            return self.name
+
+    auto = AutoEvaluator(Named("direct"), Named("tree"))
+    _, panels, mu = rolled_sheet(20, 30)  # 600 panels
+    sheet = Sheet(panels, mu, ((20, 30),))
+    for kind, call in (("potential", lambda pts: auto.potential(pts, [sheet])),
+                       ("velocity", lambda pts: auto.velocity(pts, [sheet], [sheet]))):
+        panels_seen = 600 if kind == "potential" else 1200
+        below = -(-AUTO_TREE_PAIRS[kind] // panels_seen) - 1  # receivers just short of the crossover
+        assert call(np.zeros((below, 3))) == "direct"
+        assert call(np.zeros((below + 1, 3))) == "tree"
+    assert auto.calls == {"direct": 2, "tree": 2}
+
+
+def _segment_forest():
+    """A forest of the solver's three grid kinds: a body surface, a sheet whose panel rows run
+    against its node rows (as the newest panel's sub-rows do) and a rolled-up wake sheet."""
+    from tbem.geometry.wing import rectangular_wing
+
+    nodes, panels, mu = rolled_sheet(20, 30, length=2.0)
+    wing = rectangular_wing(4.0, 1.0, num_chordwise=8, num_spanwise=6)
+    reversed_rows = PanelSet.from_corners(sheet_corners(nodes[:6][::-1]).reshape(-1, 30, 4, 3)[::-1].reshape(-1, 4, 3))
+    parts = [(wing.surface.panels, tuple(wing.surface.shape)), (reversed_rows, (5, 30)), (panels, (20, 30))]
+    trees = [PanelTree.build(p, [shape]) for p, shape in parts]
+    rng = np.random.default_rng(5)
+    mu_all = np.concatenate([rng.standard_normal(wing.surface.num_panels), mu[:150], mu])
+    return nodes, PanelTree.combine(trees), mu_all
+
+
+def test_leaf_segments_are_the_rings(kernels):
+    """The treecode sums a near leaf's doublet velocity as its unique segments (each shared edge
+    once, with the difference of its two rings' strengths): on a body surface, a row-reversed
+    sheet and a rolled-up wake, combined into one forest, it equals the ring-by-ring sum to
+    round-off (1e-15 measured), on both backends; every leaf of these grids qualifies."""
+    import dataclasses
+
+    from tbem.kernels import treecode
+    from tbem.kernels.tree import NEAR_SEGMENTS, NODE_LEAF
+
+    nodes, tree, mu = _segment_forest()
+    assert np.array_equal(tree.near[NEAR_SEGMENTS], tree.nodes[NODE_LEAF])
+    rings = dataclasses.replace(tree, near=np.zeros_like(tree.near))
+    points = nodes.reshape(-1, 3)[::11] + 0.01
+    for theta in (0.3, 0.01):  # the treecode's and an all-near walk
+        ring_sum = treecode.tree_doublet_velocity(points, rings, mu, theta=theta, core=CORE)
+        scale = np.max(np.abs(ring_sum))
+        for fast in (treecode, tref):
+            segment_sum = fast.tree_doublet_velocity(points, tree, mu, theta=theta, core=CORE)
+            np.testing.assert_allclose(segment_sum, ring_sum, rtol=0, atol=1e-13 * scale)
+
+
+def test_leaves_that_share_no_corners_are_summed_ring_by_ring(kernels):
+    """Panels that do not share their corners (here every other panel shifted) are no grid: no
+    leaf takes the segment sum, and the treecode still equals the direct sum at theta -> 0."""
+    from tbem.kernels import treecode
+    from tbem.kernels.tree import NEAR_SEGMENTS, grid_cell_order
+
+    nodes, panels, mu = rolled_sheet(6, 8, length=2.0)
+    corners = panels.corners.copy()
+    corners[::2] += np.array([0.0, 1e-3, 0.0])
+    shifted = PanelSet.from_corners(corners)
+    assert grid_cell_order(corners.reshape(6, 8, 4, 3)) is None
+    tree = PanelTree.build(shifted, [(6, 8)])
+    assert not tree.near[NEAR_SEGMENTS].any()
+    points = nodes.reshape(-1, 3) + 0.02
+    exact = DirectEvaluator(core=CORE, far_field=False).velocity(points, [Sheet(shifted, mu, ((6, 8),))])
+    np.testing.assert_allclose(treecode.tree_doublet_velocity(points, tree, mu, theta=0.01, core=CORE), exact,
+                               rtol=0, atol=1e-13 * np.max(np.abs(exact)))

@@ -54,12 +54,26 @@ EXPANSION_BLEND = 0.1
 #: with 4 (about 2% more time: 0.36 s a call); the older rows' 1.6e-3 is the expansions'
 #: truncation (docs/method.md §5.7).
 CORE_CLEARANCE = 4.0
+#: Most corner nodes of a leaf whose doublet near field is summed as unique segments (a 1 x 8 or
+#: 8 x 1 block of the default leaf size); a leaf with more, or one whose panels do not share their
+#: corners, is summed ring by ring.
+MAX_LEAF_NODES = 18
 
 # Rows of the node tables (structure of arrays, one column per node).
 NODE_START, NODE_END, NODE_SKIP, NODE_LEAF = 0, 1, 2, 3  # int table
 NODE_CENTRE, NODE_RADIUS2 = 0, 3  # geometry table: centre (3 rows), squared radius
 DIPOLE_M, DIPOLE_Q, DIPOLE_S, DIPOLE_U, DIPOLE_W, DIPOLE_ROWS = 0, 3, 12, 39, 42, 45
 CHARGE_Q, CHARGE_P, CHARGE_W, CHARGE_TRACE, CHARGE_ROWS = 0, 1, 4, 13, 14
+# Rows of the near-field table (one column per node) and of the leaves' segment tables.
+NEAR_SEGMENTS, NEAR_NODE_BEGIN, NEAR_NODE_END, NEAR_EDGE_BEGIN, NEAR_EDGE_END = 0, 1, 2, 3, 4
+LEAF_NODE_PANEL, LEAF_NODE_CORNER = 0, 1
+EDGE_A, EDGE_B, EDGE_P, EDGE_SIGN_P, EDGE_Q, EDGE_SIGN_Q = 0, 1, 2, 3, 4, 5
+
+#: The corners of a unit grid cell in ring order, as (row, column) offsets of its nodes.
+_CELL = ((0, 0), (0, 1), (1, 1), (1, 0))
+#: The eight corner orders a quad of a structured grid can have (4 starting corners x 2 senses),
+#: each with its sense o: +1 for the ring (0,0) -> (0,1) -> (1,1) -> (1,0) in index space.
+CELL_ORDERS = tuple((tuple(_CELL[(start + o * k) % 4] for k in range(4)), o) for o in (1, -1) for start in range(4))
 
 
 def check_leaf_size(leaf_size) -> int:
@@ -124,6 +138,146 @@ def _child_levels(depth: np.ndarray, parent: np.ndarray):
     return out
 
 
+def _cell_order_holds(corners: np.ndarray, order) -> bool:
+    rows, cols = corners.shape[:2]
+    nodes = np.empty((rows + 1, cols + 1, 3))
+    for k, (di, dj) in enumerate(order):
+        nodes[di:di + rows, dj:dj + cols] = corners[:, :, k]
+    return all(np.array_equal(nodes[di:di + rows, dj:dj + cols], corners[:, :, k]) for k, (di, dj) in enumerate(order))
+
+
+def grid_cell_order(corners: np.ndarray) -> int | None:
+    """The corner order of a structured grid's panels, (rows, cols, 4, 3): the index of the entry
+    of :data:`CELL_ORDERS` under which every corner is bitwise the node it names, or None where
+    the panels do not share their corners that way (then no segment is shared). The candidates
+    are screened on the grid's first 3 x 3 panels; only a survivor is checked on the whole grid."""
+    corner = corners[:3, :3]
+    for index in sorted(range(len(CELL_ORDERS)), key=lambda i: i not in _LAST_CELL_ORDER):  # the last hit first
+        order = CELL_ORDERS[index][0]
+        if _cell_order_holds(corner, order) and _cell_order_holds(corners, order):
+            _LAST_CELL_ORDER[:] = [index]
+            return index
+    return None
+
+
+_LAST_CELL_ORDER: list[int] = []  # the order the last grid had (a run's grids mostly share one)
+
+
+@lru_cache(maxsize=64)
+def _block_segments(h: int, w: int, cell: int):
+    """The unique segments of an h x w block of grid panels with the corner order
+    ``CELL_ORDERS[cell]`` (the block's vortex rings merged).
+
+    Returns ``(node_panel, node_corner, edges)``: for each of the (h + 1)(w + 1) block nodes, row-major,
+    the block panel (row-major index) and corner that hold it; and ``edges`` (6, E) int: the local
+    nodes a -> b of each segment and the block panels P, Q (-1: none) whose rings run along it, with
+    the senses (+1, -1, 0 for none) in which they do. The rings' velocity is then
+    -sum_e (s_P mu_P + s_Q mu_Q) u_seg(a -> b) (:func:`tbem.kernels.elements.doublet_quad_velocity`
+    is -mu sum_k u_seg(P_k -> P_k+1)).
+    """
+    order, sense = CELL_ORDERS[cell]
+    corner_of = {offset: k for k, offset in enumerate(order)}
+    node_panel, node_corner = [], []
+    for a in range(h + 1):
+        for b in range(w + 1):
+            pa, pb = min(a, h - 1), min(b, w - 1)
+            node_panel.append(pa * w + pb)
+            node_corner.append(corner_of[(a - pa, b - pb)])
+    edges = []
+    node = lambda a, b: a * (w + 1) + b  # noqa: E731
+    # A cell's ring (sense +1) runs (0,0)->(0,1) and (0,1)->(1,1) forwards, (1,0)->(1,1) and
+    # (0,0)->(1,0) backwards; the senses below are those of the canonical directions.
+    for a in range(h + 1):  # segments along a node row: (a, b) -> (a, b + 1)
+        for b in range(w):
+            P = (a * w + b, sense) if a < h else (-1, 0)
+            Q = ((a - 1) * w + b, -sense) if a > 0 else (-1, 0)
+            if P[0] < 0:
+                P, Q = Q, P
+            edges.append((node(a, b), node(a, b + 1), P[0], P[1], Q[0], Q[1]))
+    for b in range(w + 1):  # segments along a node column: (a, b) -> (a + 1, b)
+        for a in range(h):
+            P = (a * w + b, -sense) if b < w else (-1, 0)
+            Q = (a * w + b - 1, sense) if b > 0 else (-1, 0)
+            if P[0] < 0:
+                P, Q = Q, P
+            edges.append((node(a, b), node(a + 1, b), P[0], P[1], Q[0], Q[1]))
+    return np.array(node_panel), np.array(node_corner), np.array(edges, dtype=np.int64).T
+
+
+@lru_cache(maxsize=32)  # the body's, the newest panel's and the near rows' grids; the growing wake grid misses
+def _grid_segments(rows: int, cols: int, leaf_size: int, cell: int):
+    """The segment tables of one (rows x cols) grid whose panels share their corners in the order
+    ``CELL_ORDERS[cell]``: ``(counts, leaf_nodes, leaf_edges)`` with panel indices local to the grid
+    (row-major) and every leaf's nodes and segments consecutive, in pre-order; ``counts`` (2,
+    n_nodes) holds each node's number of leaf nodes and segments (0 for a node summed ring by ring).
+    The topology depends on the shape alone, so it is cached (read-only arrays)."""
+    r0, r1, c0, c1, _, _ = _grid_tree(rows, cols, leaf_size)
+    h, w = r1 - r0, c1 - c0
+    fits = (h * w <= leaf_size) & ((h + 1) * (w + 1) <= MAX_LEAF_NODES)  # the leaves that fit
+    counts = np.zeros((2, r0.size), dtype=np.int64)
+    groups = []
+    for hh, ww in sorted(set(zip(h[fits].tolist(), w[fits].tolist()))):
+        pick = np.nonzero(fits & (h == hh) & (w == ww))[0]
+        node_panel, node_corner, edges = _block_segments(hh, ww, cell)
+        counts[0, pick], counts[1, pick] = node_panel.size, edges.shape[1]
+        groups.append((pick, node_panel, node_corner, edges, ww))
+    node_at = np.cumsum(counts[0]) - counts[0]
+    edge_at = np.cumsum(counts[1]) - counts[1]
+    leaf_nodes = np.zeros((2, int(counts[0].sum())), dtype=np.int64)
+    leaf_edges = np.zeros((6, int(counts[1].sum())), dtype=np.int64)
+    for pick, node_panel, node_corner, edges, ww in groups:
+        first = r0[pick] * cols + c0[pick]  # grid index of each leaf's block panel (0, 0)
+
+        def grid_index(local):
+            return first[:, None] + (local // ww)[None] * cols + (local % ww)[None]
+
+        at = node_at[pick][:, None] + np.arange(node_panel.size)[None]
+        leaf_nodes[LEAF_NODE_PANEL, at] = grid_index(node_panel)
+        leaf_nodes[LEAF_NODE_CORNER, at] = node_corner[None]
+        at = edge_at[pick][:, None] + np.arange(edges.shape[1])[None]
+        leaf_edges[EDGE_A, at], leaf_edges[EDGE_B, at] = edges[EDGE_A][None], edges[EDGE_B][None]
+        leaf_edges[EDGE_P, at], leaf_edges[EDGE_SIGN_P, at] = grid_index(edges[EDGE_P]), edges[EDGE_SIGN_P][None]
+        leaf_edges[EDGE_Q, at] = np.where(edges[EDGE_Q] >= 0, grid_index(np.maximum(edges[EDGE_Q], 0)), -1)
+        leaf_edges[EDGE_SIGN_Q, at] = edges[EDGE_SIGN_Q][None]
+    counts, leaf_nodes, leaf_edges = (a.astype(np.int32) for a in (counts, leaf_nodes, leaf_edges))
+    for a in (counts, leaf_nodes, leaf_edges):
+        a.flags.writeable = False
+    return counts, leaf_nodes, leaf_edges
+
+
+def _leaf_segments(panels: PanelSet, grids, leaf_size: int):
+    """The near-field table and the leaves' segment tables of a forest over ``grids`` (see
+    :class:`PanelTree`): each grid's cached tables, offset to the forest, where its panels share
+    their corners; its nodes summed ring by ring where they do not."""
+    counts, nodes, edges, base = [], [], [], 0
+    for rows, cols in grids:
+        cell = grid_cell_order(panels.corners[base:base + rows * cols].reshape(rows, cols, 4, 3))
+        if cell is None:
+            counts.append(np.zeros((2, _grid_tree(rows, cols, leaf_size)[0].size), dtype=np.int64))
+        else:
+            c, n, e = _grid_segments(rows, cols, leaf_size, cell)
+            counts.append(c)
+            n = n.copy()
+            n[LEAF_NODE_PANEL] += base
+            e = e.copy()
+            e[EDGE_P] += base
+            e[EDGE_Q] = np.where(e[EDGE_Q] >= 0, e[EDGE_Q] + base, -1)
+            nodes.append(n)
+            edges.append(e)
+        base += rows * cols
+    counts = np.concatenate(counts, axis=1)
+    near = np.zeros((5, counts.shape[1]), dtype=np.int64)
+    near[NEAR_SEGMENTS] = counts[1] > 0
+    near[NEAR_NODE_BEGIN] = np.cumsum(counts[0]) - counts[0]  # the leaves' ranges, in pre-order
+    near[NEAR_NODE_END] = near[NEAR_NODE_BEGIN] + counts[0]
+    near[NEAR_EDGE_BEGIN] = np.cumsum(counts[1]) - counts[1]
+    near[NEAR_EDGE_END] = near[NEAR_EDGE_BEGIN] + counts[1]
+    pad = [np.zeros((2, 1), dtype=np.int64)], [np.zeros((6, 1), dtype=np.int64)]  # never empty (Taichi)
+    return (np.ascontiguousarray(near.astype(np.int32)),
+            np.ascontiguousarray(np.concatenate(nodes + pad[0], axis=1).astype(np.int32)),
+            np.ascontiguousarray(np.concatenate(edges + pad[1], axis=1).astype(np.int32)))
+
+
 def _second_area_moments(panels: PanelSet) -> np.ndarray:
     """Central second area moment J of each flat (projected) panel about its area centroid, (N, 3, 3). [m⁴]
 
@@ -162,6 +316,12 @@ class PanelTree:
         radius of the centre. [m], [m²]
     depth, parent : ndarray of shape (n_nodes,)
         Depth in its tree and the parent's node index (-1 for a root).
+    near, leaf_nodes, leaf_edges : ndarray, int32
+        The doublet near field as unique segments (docs/method.md §5.7): a leaf whose panels share
+        their corners (a block of a structured grid) lists its corner nodes once, each as (panel,
+        corner) of the panel table, and its segments once, each with the one or two panels whose
+        rings run along it and their senses; ``near`` holds per node the flag (1: segments, 0:
+        summed ring by ring) and the two ranges.
     """
 
     panels: PanelSet
@@ -173,6 +333,9 @@ class PanelTree:
     _delta: np.ndarray  # (N, 3) panel area centroid - its leaf's centre, tree order
     _leaf_of: np.ndarray  # (N,) leaf node of each panel, tree order
     _J: np.ndarray  # (N, 3, 3) second area moments, tree order
+    near: np.ndarray  # (5, n_nodes) int32: segments flag, leaf_nodes range, leaf_edges range
+    leaf_nodes: np.ndarray  # (2, L) int32: panel (caller's order) and corner of each leaf node
+    leaf_edges: np.ndarray  # (6, E) int32: local nodes a, b; panels P, Q (-1: none) and their senses
 
     @cached_property
     def _levels(self):
@@ -251,7 +414,8 @@ class PanelTree:
         geometry = np.ascontiguousarray(np.concatenate([centre.T, (radius ** 2)[None]]))
         delta = cen - centre[leaf_of]
         J = (second_moments or _second_area_moments)(panels)[perm]
-        return cls(panels, perm, nodes, geometry, depth, parent, delta, leaf_of, J)
+        return cls(panels, perm, nodes, geometry, depth, parent, delta, leaf_of, J,
+                   *_leaf_segments(panels, grids, leaf_size))
 
     @classmethod
     def combine(cls, trees) -> "PanelTree":
@@ -269,6 +433,21 @@ class PanelTree:
             block[NODE_SKIP] += nb
             nodes.append(block)
         cat = np.concatenate
+        node_at = np.cumsum([0] + [t.leaf_nodes.shape[1] for t in trees])
+        edge_at = np.cumsum([0] + [t.leaf_edges.shape[1] for t in trees])
+        near, leaf_nodes, leaf_edges = [], [], []
+        for t, pb, na, ea in zip(trees, panel_base, node_at, edge_at):
+            block = t.near.astype(np.int64)
+            block[NEAR_NODE_BEGIN:NEAR_NODE_END + 1] += na
+            block[NEAR_EDGE_BEGIN:NEAR_EDGE_END + 1] += ea
+            near.append(block)
+            ln = t.leaf_nodes.astype(np.int64)
+            ln[LEAF_NODE_PANEL] += pb
+            leaf_nodes.append(ln)
+            le = t.leaf_edges.astype(np.int64)
+            le[EDGE_P] += pb
+            le[EDGE_Q] = np.where(le[EDGE_Q] >= 0, le[EDGE_Q] + pb, -1)
+            leaf_edges.append(le)
         return cls(PanelSet.concatenate([t.panels for t in trees]),
                    np.ascontiguousarray(cat([t.perm + pb for t, pb in zip(trees, panel_base)]).astype(np.int32)),
                    np.ascontiguousarray(cat(nodes, axis=1).astype(np.int32)),
@@ -276,7 +455,18 @@ class PanelTree:
                    cat([t.depth for t in trees]),
                    cat([np.where(t.parent < 0, -1, t.parent + nb) for t, nb in zip(trees, node_base)]),
                    cat([t._delta for t in trees]), cat([t._leaf_of + nb for t, nb in zip(trees, node_base)]),
-                   cat([t._J for t in trees]))
+                   cat([t._J for t in trees]),
+                   *(np.ascontiguousarray(cat(x, axis=1).astype(np.int32)) for x in (near, leaf_nodes, leaf_edges)))
+
+    def leaf_segments(self, mu: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The leaves' segments for doublet strengths ``mu`` (N,) [m²/s], as the walk takes them:
+        node positions (3, L) [m], segment end nodes (2, E) (local to their leaf) and circulations
+        s_P mu_P + s_Q mu_Q (E,) [m²/s]."""
+        ln, le = self.leaf_nodes, self.leaf_edges
+        pos = np.ascontiguousarray(self.panels.corners[ln[LEAF_NODE_PANEL], ln[LEAF_NODE_CORNER]].T)
+        mu = np.asarray(mu, dtype=float)
+        gamma = le[EDGE_SIGN_P] * mu[le[EDGE_P]] + np.where(le[EDGE_Q] >= 0, le[EDGE_SIGN_Q] * mu[np.maximum(le[EDGE_Q], 0)], 0.0)
+        return pos, np.ascontiguousarray(le[EDGE_A:EDGE_B + 1]), np.ascontiguousarray(gamma)
 
     # ---- moments ---------------------------------------------------------------------------------
     def _upward(self, leaf_moments, translate):
@@ -300,7 +490,7 @@ class PanelTree:
         geometry = np.ascontiguousarray(np.concatenate([centre.T, self.geometry[3:4]]))
         J = np.einsum("ij,njk,lk->nil", R, self._J, R)
         return PanelTree(panels, self.perm, self.nodes, geometry, self.depth, self.parent, self._delta @ R.T,
-                         self._leaf_of, J)
+                         self._leaf_of, J, self.near, self.leaf_nodes, self.leaf_edges)
 
     def dipole_moments(self, mu: np.ndarray) -> np.ndarray:
         """Dipole moments of every node for doublet strengths ``mu`` (N,) [m²/s]: (45, n_nodes).

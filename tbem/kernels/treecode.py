@@ -3,7 +3,8 @@
 Every receiver walks the pre-order node list of a :class:`tbem.kernels.tree.PanelTree` without a
 stack: a node whose radius is below ``theta`` times its distance is taken as its multipole
 expansion (:mod:`tbem.kernels.elements`) and skipped over; a leaf that is too near is summed
-with the exact panel kernels; any other node is opened (the next node is its first child).
+with the exact panel kernels (the doublet velocity of a grid block as its unique segments);
+any other node is opened (the next node is its first child).
 
 One loop per receiver, each output written by one iteration: the results are bitwise
 reproducible across runs and thread counts, as the direct kernels are. The NumPy twins are in
@@ -16,18 +17,20 @@ import taichi as ti
 from tbem.kernels import backend
 from tbem.kernels.core import NO_CORE, VortexCore
 from tbem.kernels.elements import (
+    _inv_core,
     charge_cluster_potential,
     charge_cluster_velocity,
     dipole_cluster_potential,
     dipole_cluster_velocity,
     doublet_quad_potential,
     doublet_quad_velocity,
+    segment_velocity_rel,
     source_quad_velocity,
     vec3,
 )
 from tbem.kernels.influence import _col, _v, nd1, nd2
 from tbem.kernels.panels import ROW_CORNERS, ROW_NORMAL, ROW_PROJECTED, as_points, as_strengths
-from tbem.kernels.tree import CORE_CLEARANCE
+from tbem.kernels.tree import CORE_CLEARANCE, MAX_LEAF_NODES
 from tbem.kernels.tree import EXPANSION_BLEND as BLEND
 from tbem.kernels.tree import PanelTree
 
@@ -84,6 +87,30 @@ MAX_DEPTH = 64  # of the blend stack: deeper than any tree (about log2(N / 8) a 
 
 
 @ti.func
+def _leaf_segments_velocity(p, near: ti.template(), lpos: ti.template(), ledges: ti.template(),
+                            lgamma: ti.template(), k, rc: ti.f64, model: ti.template(), expo: ti.f64) -> vec3:
+    """The vortex rings of leaf k as its unique segments (docs/method.md §5.7): each corner node's
+    offset and inverse distance once, each segment once with the strength s_P mu_P + s_Q mu_Q of
+    the one or two rings that run along it. A 2 x 4 leaf: 15 nodes and 22 segments against 32 of
+    each ring by ring."""
+    r = ti.Matrix.zero(ti.f64, MAX_LEAF_NODES, 3)
+    inv = ti.Vector.zero(ti.f64, MAX_LEAF_NODES)
+    nb = near[1, k]
+    for a in range(near[2, k] - nb):
+        d = p - _col(lpos, 0, nb + a)
+        for m in ti.static(range(3)):
+            r[a, m] = d[m]
+        inv[a] = _inv_core(d.dot(d), rc, model)
+    u = vec3(0.0, 0.0, 0.0)
+    for e in range(near[3, k], near[4, k]):
+        a, b = ledges[0, e], ledges[1, e]
+        ra = vec3(r[a, 0], r[a, 1], r[a, 2])
+        rb = vec3(r[b, 0], r[b, 1], r[b, 2])
+        u += lgamma[e] * segment_velocity_rel(ra, rb, inv[a], inv[b], rc, model, expo)
+    return -u
+
+
+@ti.func
 def _expansion_weight(rho2: ti.f64, r2: ti.f64, theta: ti.f64, clear: ti.f64, blend: ti.f64) -> ti.f64:
     """With the node's reach a = max(rho / theta, rho + clear) and x = a / r: the expansion alone
     for x <= 1 - blend, the subtree alone from x >= 1, a smoothstep between (blend 0: a hard
@@ -100,9 +127,9 @@ def _expansion_weight(rho2: ti.f64, r2: ti.f64, theta: ti.f64, clear: ti.f64, bl
 
 
 @ti.kernel
-def _k_tree(pts: nd2, t: nd2, strength: nd1, perm: ni1, nodes: ni2, geo: nd2, mom: nd2, theta: ti.f64,
-            clear: ti.f64, blend: ti.f64, kind: ti.template(), rc: ti.f64, model: ti.template(), expo: ti.f64,
-            out: nd2):
+def _k_tree(pts: nd2, t: nd2, strength: nd1, perm: ni1, nodes: ni2, geo: nd2, mom: nd2, near: ni2, lpos: nd2,
+            ledges: ni2, lgamma: nd1, theta: ti.f64, clear: ti.f64, blend: ti.f64, kind: ti.template(), rc: ti.f64,
+            model: ti.template(), expo: ti.f64, out: nd2):
     """The walk: expand a far node and skip its subtree, sum a near leaf exactly, open any other
     node (its first child is the next node); a node in the blend band is both, with weights w and
     1 - w, the subtree's weight kept on a small stack until the walk leaves it."""
@@ -133,9 +160,15 @@ def _k_tree(pts: nd2, t: nd2, strength: nd1, perm: ni1, nodes: ni2, geo: nd2, mo
                     scale *= 1.0 - w
                 if nodes[3, k] == 1:
                     part = vec3(0.0, 0.0, 0.0)
-                    for q in range(nodes[0, k], nodes[1, k]):
-                        j = perm[q]
-                        part += strength[j] * _panel(p, t, j, kind, rc, model, expo)
+                    segments = False
+                    if ti.static(kind == DOUBLET_VELOCITY):
+                        segments = near[0, k] == 1
+                    if segments:
+                        part = _leaf_segments_velocity(p, near, lpos, ledges, lgamma, k, rc, model, expo)
+                    else:
+                        for q in range(nodes[0, k], nodes[1, k]):
+                            j = perm[q]
+                            part += strength[j] * _panel(p, t, j, kind, rc, model, expo)
                     acc += scale * part
                     k = nodes[2, k]
                 else:
@@ -167,8 +200,12 @@ def _walk(kind, points, tree: PanelTree, strengths, name, theta, core, moments, 
     if out.size and weights.size:
         if moments is None:
             moments = tree.charge_moments(weights) if kind == SOURCE_VELOCITY else tree.dipole_moments(weights)
-        _k_tree(pts, tree.panels.table, weights, tree.perm, tree.nodes, tree.geometry, moments, theta,
-                CORE_CLEARANCE * float(core.radius), blend, kind,
+        if kind == DOUBLET_VELOCITY:
+            lpos, ledges, lgamma = tree.leaf_segments(weights)
+        else:  # unused by the other kinds
+            lpos, ledges, lgamma = np.zeros((3, 1)), np.zeros((2, 1), dtype=np.int32), np.zeros(1)
+        _k_tree(pts, tree.panels.table, weights, tree.perm, tree.nodes, tree.geometry, moments, tree.near,
+                lpos, ledges, lgamma, theta, CORE_CLEARANCE * float(core.radius), blend, kind,
                 float(core.radius), core.code, float(core.exponent), out)
     return out
 

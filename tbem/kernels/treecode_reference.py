@@ -15,7 +15,18 @@ from tbem.kernels.core import NO_CORE, VortexCore
 from tbem.kernels.panels import as_points, as_strengths
 from tbem.kernels.tree import CORE_CLEARANCE
 from tbem.kernels.tree import EXPANSION_BLEND as BLEND
-from tbem.kernels.tree import NODE_END, NODE_LEAF, NODE_RADIUS2, NODE_SKIP, NODE_START, PanelTree
+from tbem.kernels.tree import (
+    NEAR_EDGE_BEGIN,
+    NEAR_EDGE_END,
+    NEAR_NODE_BEGIN,
+    NEAR_SEGMENTS,
+    NODE_END,
+    NODE_LEAF,
+    NODE_RADIUS2,
+    NODE_SKIP,
+    NODE_START,
+    PanelTree,
+)
 
 INV_4PI = 1.0 / (4.0 * np.pi)
 
@@ -33,10 +44,12 @@ def _weight(rho2, r2, theta2, clear, blend):
     return y * y * (3.0 - 2.0 * y)
 
 
-def _walk(p, tree: PanelTree, theta2: float, blend: float, clear: float = 0.0):
-    """(node indices, their weights), (near panel indices, their weights) for receiver p."""
+def _walk(p, tree: PanelTree, theta2: float, blend: float, clear: float = 0.0, segments: bool = False):
+    """(node indices, their weights), (near panel indices, their weights) for receiver p; with
+    ``segments``, the near leaves that the tree sums as unique segments are left out of the near
+    panels and returned third, as (leaf node indices, their weights)."""
     nodes, geo = tree.nodes, tree.geometry
-    accepted, weights, near, near_w = [], [], [], []
+    accepted, weights, near, near_w, leaves, leaves_w = [], [], [], [], [], []
     stack = []  # (end of a blended subtree, the scale outside it)
     scale, k, n = 1.0, 0, tree.num_nodes
     while k < n:
@@ -54,13 +67,18 @@ def _walk(p, tree: PanelTree, theta2: float, blend: float, clear: float = 0.0):
             stack.append((nodes[NODE_SKIP, k], scale))
             scale *= 1.0 - w
         if nodes[NODE_LEAF, k]:
-            idx = tree.perm[nodes[NODE_START, k]:nodes[NODE_END, k]].tolist()
-            near.extend(idx)
-            near_w.extend([scale] * len(idx))
+            if segments and tree.near[NEAR_SEGMENTS, k]:
+                leaves.append(k)
+                leaves_w.append(scale)
+            else:
+                idx = tree.perm[nodes[NODE_START, k]:nodes[NODE_END, k]].tolist()
+                near.extend(idx)
+                near_w.extend([scale] * len(idx))
             k = nodes[NODE_SKIP, k]
         else:
             k += 1
-    return (np.array(accepted, dtype=int), np.array(weights)), (np.array(near, dtype=int), np.array(near_w))
+    out = (np.array(accepted, dtype=int), np.array(weights)), (np.array(near, dtype=int), np.array(near_w))
+    return out + ((np.array(leaves, dtype=int), np.array(leaves_w)),) if segments else out
 
 
 def _radial(r):
@@ -120,19 +138,22 @@ def _near(element, p, tree, near, weights):
     return float((v @ w)[0])
 
 
-def _tree_sum(points, tree, weights, mom, theta, far, element, vector, blend, clear=0.0):
+def _tree_sum(points, tree, weights, mom, theta, far, element, vector, blend, clear=0.0, segments=None):
     """Per receiver: the walk, then far(r, moments) of the weighted nodes plus the near panels
-    (clusters nearer than ``clear`` to the receiver are opened)."""
+    (clusters nearer than ``clear`` to the receiver are opened); ``segments(p, leaves)`` sums the
+    leaves that the tree holds as unique segments, where given."""
     theta2 = float(theta) ** 2
     blend = float(blend)
     pts = as_points(points)
     out = np.zeros((pts.shape[0], 3) if vector else pts.shape[0])
     for i, p in enumerate(pts):
-        (nodes, w), near = _walk(p, tree, theta2, blend, clear)
+        (nodes, w), near, *leaves = _walk(p, tree, theta2, blend, clear, segments is not None)
         if nodes.size:
             out[i] += w @ far(p - tree.geometry[0:3, nodes].T, mom[:, nodes])
         if near[0].size:
             out[i] += _near(element, p, tree, near, weights)
+        if leaves and leaves[0][0].size:
+            out[i] += segments(p, leaves[0])
     return out
 
 
@@ -141,8 +162,23 @@ def tree_doublet_velocity(points, tree: PanelTree, mu, *, theta: float, core: Vo
     """NumPy twin of :func:`tbem.kernels.treecode.tree_doublet_velocity`."""
     mu = as_strengths(mu, tree.panels.num_panels, "mu")
     mom = tree.dipole_moments(mu) if moments is None else moments
+    pos, ends, gamma = tree.leaf_segments(mu)
+
+    def segments(p, leaves):
+        """The near leaves' unique segments, each leaf's circulations times its walk weight; the
+        rings' velocity is minus the segments' (u_ring = -mu sum_k u_seg(P_k -> P_k+1))."""
+        a, b, g = [], [], []
+        for k, w in zip(*leaves):
+            nb, e0, e1 = tree.near[NEAR_NODE_BEGIN, k], tree.near[NEAR_EDGE_BEGIN, k], tree.near[NEAR_EDGE_END, k]
+            a.append(nb + ends[0, e0:e1])
+            b.append(nb + ends[1, e0:e1])
+            g.append(-w * gamma[e0:e1])
+        a, b = np.concatenate(a), np.concatenate(b)
+        return ref.segment_velocity(p[None], pos[:, a].T, pos[:, b].T, np.concatenate(g), core=core)[0]
+
     return _tree_sum(points, tree, mu, mom, theta, lambda r, m: _dipole_terms(r, m)[1],
-                     lambda q, t: ref._doublet_u(q, t, core), True, blend, CORE_CLEARANCE * float(core.radius))
+                     lambda q, t: ref._doublet_u(q, t, core), True, blend, CORE_CLEARANCE * float(core.radius),
+                     segments)
 
 
 def tree_doublet_potential(points, tree: PanelTree, mu, *, theta: float, moments=None,
