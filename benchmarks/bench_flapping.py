@@ -88,10 +88,12 @@ def main(argv=None):
         from tbem.config import Case, NumericsConfig
         from tbem.unsteady import Simulation
 
-        # Load every kernel the run uses (from the offline cache, or compile it) before the timing;
-        # the process time still counts it.
-        Simulation(Case(numerics=NumericsConfig(chordwise=4, spanwise=4, steps_per_period=8, periods=1,
-                                                fast_wake="on"))).run()
+        # Load every kernel the run uses (from the offline cache, or compile it) before the timing,
+        # the treecode's and the direct sums' ("auto" takes the direct sums for the first, small
+        # calls); the process time still counts it.
+        for fast_wake in ("on", "off"):
+            Simulation(Case(numerics=NumericsConfig(chordwise=4, spanwise=4, steps_per_period=8, periods=1,
+                                                    fast_wake=fast_wake))).run()
         print(json.dumps(run_tbem(nc, ns)))
         return 0
     run_tbem_process(4, 4, args.threads)  # fill the offline kernel cache outside the timings

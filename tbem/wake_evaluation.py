@@ -15,6 +15,7 @@ factors; :class:`TreeEvaluator` is the Barnes-Hut treecode over the sheets' stru
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -123,6 +124,8 @@ class DirectEvaluator(WakeEvaluator):
 
 #: Opening ratio of the treecode: a cluster of radius rho is expanded beyond rho / THETA.
 THETA = 0.3
+#: Trees and moments a TreeEvaluator keeps (a step of the solver uses about 8).
+TREE_CACHE_ENTRIES = 12
 
 
 class TreeEvaluator(WakeEvaluator):
@@ -162,18 +165,21 @@ class TreeEvaluator(WakeEvaluator):
         self.core = core
         self.theta = float(theta)
         self.leaf_size = check_leaf_size(leaf_size)
-        self._trees: dict = {}  # the last calls' trees and moments, by the identity of panels and strengths
+        # The last calls' trees and moments, by the identity of panels and strengths, least recently
+        # used first: a step's calls hold about 10 entries (the frozen wake's tree, built for the
+        # potential at the collocation points, comes back in the roll-up).
+        self._trees: OrderedDict = OrderedDict()
 
-    def _forest(self, sheets, kind: str) -> tuple[PanelTree, np.ndarray, np.ndarray] | None:
-        """The combined tree of the sheets, their strengths and their moments. Each sheet's tree and
-        moments are computed once and re-used while its panel set and strengths are (the frozen
-        wake between the solve's trial calls and the roll-up; the body for its doublets and its
-        sources): a forest's moments are its trees' moments side by side."""
-        live = [s for s in sheets if s.panels.num_panels]
-        if not live:
-            return None
-        trees, moments, cache = [], [], {}
-        for s in live:
+    def _forest(self, sheets, kind: str) -> list[tuple[PanelTree, np.ndarray, np.ndarray]]:
+        """(tree, strengths, moments) of each sheet. Each sheet's tree and moments are computed
+        once and re-used while its panel set and strengths are (the frozen wake between the
+        solve's trial calls and the roll-up; the body for its doublets and its sources). The
+        sheets are walked one by one, not combined into one forest: a walk over a forest is the
+        sum of its trees' walks, and combining copied every sheet's tables once a call."""
+        out = []
+        for s in sheets:
+            if not s.panels.num_panels:
+                continue
             key = (id(s.panels), id(s.strength), kind)
             hit = self._trees.get(key)
             if hit is None or hit[0] is not s.panels or hit[1] is not s.strength:
@@ -184,66 +190,66 @@ class TreeEvaluator(WakeEvaluator):
                 mom = (self.moments.charge_moments(tree, s.strength) if kind == "charge"
                        else self.moments.dipole_moments(tree, s.strength))
                 hit = (s.panels, s.strength, tree, mom)
-            cache[key] = hit
-            cache[("tree", id(s.panels))] = (s.panels, None, hit[2])
-            trees.append(hit[2])
-            moments.append(hit[3])
-        self._trees.update(cache)
-        if len(self._trees) > 16:  # only the last calls' sheets come back (the entries hold them alive)
-            self._trees = cache
-        return (PanelTree.combine(trees), np.concatenate([s.strength for s in live]),
-                np.ascontiguousarray(np.concatenate(moments, axis=1)))
+            for k, v in ((key, hit), (("tree", id(s.panels)), (s.panels, None, hit[2]))):
+                self._trees[k] = v
+                self._trees.move_to_end(k)
+            out.append((hit[2], np.asarray(s.strength, dtype=float), hit[3]))
+        while len(self._trees) > TREE_CACHE_ENTRIES:  # least recently used first (the entries hold them alive)
+            self._trees.popitem(last=False)
+        return out
 
     def potential(self, points, doublets):
-        forest = self._forest(doublets, "dipole")
-        if forest is None:
-            return np.zeros(np.asarray(points).shape[0])
-        tree, mu, mom = forest
-        return self.kernels.tree_doublet_potential(points, tree, mu, theta=self.theta, moments=mom)
+        phi = np.zeros(np.asarray(points).shape[0])
+        for tree, mu, mom in self._forest(doublets, "dipole"):
+            phi += self.kernels.tree_doublet_potential(points, tree, mu, theta=self.theta, moments=mom)
+        return phi
 
     def velocity(self, points, doublets, sources=()):
         u = np.zeros((np.asarray(points).shape[0], 3))
-        forest = self._forest(sources, "charge")
-        if forest is not None:
-            tree, sigma, mom = forest
+        for tree, sigma, mom in self._forest(sources, "charge"):
             u += self.kernels.tree_source_velocity(points, tree, sigma, theta=self.theta, core=self.core, moments=mom)
-        forest = self._forest(doublets, "dipole")
-        if forest is not None:
-            tree, mu, mom = forest
+        for tree, mu, mom in self._forest(doublets, "dipole"):
             u += self.kernels.tree_doublet_velocity(points, tree, mu, theta=self.theta, core=self.core, moments=mom)
         return u
 
 
-#: Panels (doublets and sources of one call) from which ``fast_wake = "auto"`` uses the treecode.
-#: benchmarks/bench_wake.py measures the treecode 2.6x faster at 990 panels, 7x at 3000; below this
-#: size a direct sum costs under about 0.1 s a call, so "auto" keeps its smaller error (3e-5 of the
-#: largest value, against the treecode's 2e-3; docs/method.md §5.7) where it is cheap.
-AUTO_TREE_PANELS = 1500
+#: Receiver-panel pairs of one call (receivers x the panels of its sheets, doublets and sources
+#: together) from which ``fast_wake = "auto"`` uses the treecode, for the potential at the
+#: collocation points and for the roll-up velocity. The crossovers measured on the solver's own
+#: calls (the 16 x 32 benchmark case and meshes of 4 x 8 and 8 x 16, the tree built inside the
+#: timing, docs/method.md §5.7): the potential's direct sum is as fast as the treecode at about
+#: 6e4 pairs (4.4 against 3.9 ms at 512 x 128), twice as slow at 1.6e5; the velocity's at about
+#: 1.5e5 (15.4 against 16.7 ms at 1520 x 99; 7.0 against 10.3 ms at 1e5 pairs, 43.8 against 22.5
+#: at 3.2e5). Below them the direct sum is the cheaper and the more accurate (3e-5 of the largest
+#: value, against the treecode's 2e-3), so "auto" is never slower than either.
+AUTO_TREE_PAIRS = {"potential": 60_000, "velocity": 150_000}
 
 
 class AutoEvaluator(WakeEvaluator):
-    """The direct sum for small sheets, the treecode from ``threshold`` panels on (``fast_wake = "auto"``).
+    """The direct sum for small calls, the treecode from ``thresholds`` receiver-panel pairs on
+    (``fast_wake = "auto"``).
 
     ``calls`` counts the evaluations each one did (recorded in the run's summary).
     """
 
     name = "auto"
 
-    def __init__(self, direct: WakeEvaluator, tree: WakeEvaluator, threshold: int = AUTO_TREE_PANELS) -> None:
-        self.direct, self.tree, self.threshold = direct, tree, int(threshold)
+    def __init__(self, direct: WakeEvaluator, tree: WakeEvaluator, thresholds: dict | None = None) -> None:
+        self.direct, self.tree = direct, tree
+        self.thresholds = dict(AUTO_TREE_PAIRS if thresholds is None else thresholds)
         self.calls = {"direct": 0, "tree": 0}
 
-    def _pick(self, sheets) -> WakeEvaluator:
-        size = sum(s.panels.num_panels for s in sheets)
-        name = "tree" if size >= self.threshold else "direct"
+    def _pick(self, kind: str, points, sheets) -> WakeEvaluator:
+        pairs = np.asarray(points).shape[0] * sum(s.panels.num_panels for s in sheets)
+        name = "tree" if pairs >= self.thresholds[kind] else "direct"
         self.calls[name] += 1
         return self.tree if name == "tree" else self.direct
 
     def potential(self, points, doublets):
-        return self._pick(doublets).potential(points, doublets)
+        return self._pick("potential", points, doublets).potential(points, doublets)
 
     def velocity(self, points, doublets, sources=()):
-        return self._pick(list(doublets) + list(sources)).velocity(points, doublets, sources)
+        return self._pick("velocity", points, list(doublets) + list(sources)).velocity(points, doublets, sources)
 
 
 def evaluator_for(fast_wake: str, backend: str = "taichi", core: VortexCore = NO_CORE, *,
