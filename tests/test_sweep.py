@@ -444,6 +444,29 @@ def crash_or_record(task):
     return {"hash": task["hash"], "status": "ok"}
 
 
+def thread_environment(task):
+    """Stand-in worker function: what the worker process's BLAS and OpenMP libraries read at load."""
+    import os as _os
+
+    from tbem.sweep.executors import WORKER_ENVIRONMENT
+
+    return {"hash": task["hash"], "status": "ok", "environment": {k: _os.environ.get(k) for k in WORKER_ENVIRONMENT}}
+
+
+def test_local_workers_run_single_threaded_blas(tmp_path, monkeypatch):
+    """Local workers are spawned with one BLAS / OpenMP thread, as dask's nanny spawns its workers
+    (a multithreaded LU differs by round-off: local and dask sweeps would disagree at 1e-12), even
+    where the user's environment asks for more; the parent's environment is restored afterwards."""
+    from tbem.sweep.executors import WORKER_ENVIRONMENT, run_local
+
+    monkeypatch.setenv("OMP_NUM_THREADS", "4")
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    tasks = [{"hash": "a", "case": {}, "axes": {}, "out": str(tmp_path), "token": "t"}]
+    (_, record, reason), = list(run_local(tasks, 1, thread_environment))
+    assert reason is None and record["environment"] == WORKER_ENVIRONMENT
+    assert os.environ["OMP_NUM_THREADS"] == "4" and "OPENBLAS_NUM_THREADS" not in os.environ
+
+
 def test_a_case_that_kills_its_worker_alone_is_recorded_failed_and_the_others_finish(tmp_path):
     from tbem.sweep.executors import run_local
     from tbem.sweep.records import LOCK_NAME

@@ -151,16 +151,14 @@ def grid_cell_order(corners: np.ndarray) -> int | None:
     of :data:`CELL_ORDERS` under which every corner is bitwise the node it names, or None where
     the panels do not share their corners that way (then no segment is shared). The candidates
     are screened on the grid's first 3 x 3 panels; only a survivor is checked on the whole grid."""
+    # Always the first order that holds, in a fixed sequence: a grid of one row or one column
+    # satisfies several, whose segment sums differ by round-off, so the choice must not depend on
+    # anything but the grid (a sweep's worker gives the results of a local run, bitwise).
     corner = corners[:3, :3]
-    for index in sorted(range(len(CELL_ORDERS)), key=lambda i: i not in _LAST_CELL_ORDER):  # the last hit first
-        order = CELL_ORDERS[index][0]
+    for index, (order, _) in enumerate(CELL_ORDERS):
         if _cell_order_holds(corner, order) and _cell_order_holds(corners, order):
-            _LAST_CELL_ORDER[:] = [index]
             return index
     return None
-
-
-_LAST_CELL_ORDER: list[int] = []  # the order the last grid had (a run's grids mostly share one)
 
 
 @lru_cache(maxsize=64)

@@ -20,6 +20,7 @@ crashed); a lost case has no record and the next sweep run runs it again.
 from __future__ import annotations
 
 import collections
+import contextlib
 import os
 import uuid
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -34,6 +35,28 @@ from tbem.validation import InputError, require_int
 
 #: Tries of a case whose local worker process died (the second death leaves it lost).
 LOCAL_TRIES = 2
+#: The environment of a local worker process: its BLAS and OpenMP libraries read these when they
+#: load, before any initialiser runs, so they are set for the spawn itself. One thread each, as
+#: dask's nanny sets them for its workers (``distributed.nanny.pre-spawn-environ``): tbem runs one
+#: thread per worker process, and a multithreaded LU differs from a single-threaded one by
+#: round-off (measured with numpy 2.4.6's OpenBLAS: a sweep's periodicity_error 1.7e-12 apart
+#: between a local and a dask worker), so a sweep gives the same results, bitwise, on either.
+WORKER_ENVIRONMENT = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+@contextlib.contextmanager
+def _worker_environment():
+    """Set :data:`WORKER_ENVIRONMENT` while local workers are spawned; restore it afterwards."""
+    saved = {key: os.environ.get(key) for key in WORKER_ENVIRONMENT}
+    os.environ.update(WORKER_ENVIRONMENT)
+    try:
+        yield
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
 
 
 def _stop(pool: ProcessPoolExecutor) -> None:
@@ -53,6 +76,12 @@ def run_local(tasks, workers: int, function=run_point):
     ``function`` is what each worker runs on a task (:func:`run_point`; tests pass a stand-in,
     importable by the spawned workers)."""
     workers = require_int("workers", workers, minimum=1)
+    with _worker_environment():
+        yield from _run_local(tasks, workers, function)
+
+
+def _run_local(tasks, workers: int, function):
+    """The body of :func:`run_local` (its workers spawned inside :func:`_worker_environment`)."""
     context = multiprocessing.get_context("spawn")
     pending = collections.deque(tasks)
     tries = collections.Counter()
