@@ -218,9 +218,9 @@ class TreeEvaluator(WakeEvaluator):
 #: collocation points and for the roll-up velocity. The crossovers measured on the solver's own
 #: calls (the 16 x 32 benchmark case and meshes of 4 x 8 and 8 x 16, the tree built inside the
 #: timing, docs/method.md §5.7): the potential's direct sum is as fast as the treecode at about
-#: 6e4 pairs (4.4 against 3.9 ms at 512 x 128), twice as slow at 1.6e5; the velocity's at about
-#: 1.5e5 (15.4 against 16.7 ms at 1520 x 99; 7.0 against 10.3 ms at 1e5 pairs, 43.8 against 22.5
-#: at 3.2e5). Below them the direct sum is the cheaper and the more accurate (3e-5 of the largest
+#: 6e4 pairs (4.4 against 3.9 ms for 128 receivers x 512 panels), twice as slow at 1.6e5; the
+#: velocity's at about 1.5e5 (15.4 against 16.7 ms for 99 x 1520; 7.0 against 10.3 ms at 7.1e4
+#: pairs, 43.8 against 22.5 at 3.2e5). Below them the direct sum is the cheaper and the more accurate (3e-5 of the largest
 #: value, against the treecode's 2e-3), so "auto" is never slower than either.
 AUTO_TREE_PAIRS = {"potential": 60_000, "velocity": 150_000}
 

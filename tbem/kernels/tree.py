@@ -243,6 +243,16 @@ def _grid_segments(rows: int, cols: int, leaf_size: int, cell: int):
     return counts, leaf_nodes, leaf_edges
 
 
+def _shift_segments(leaf_nodes: np.ndarray, leaf_edges: np.ndarray, base: int):
+    """Copies of segment tables (int64) whose panel indices are moved by ``base`` (where their
+    panels start in a larger panel set); an absent panel Q stays -1."""
+    leaf_nodes, leaf_edges = leaf_nodes.astype(np.int64), leaf_edges.astype(np.int64)
+    leaf_nodes[LEAF_NODE_PANEL] += base
+    leaf_edges[EDGE_P] += base
+    leaf_edges[EDGE_Q] = np.where(leaf_edges[EDGE_Q] >= 0, leaf_edges[EDGE_Q] + base, -1)
+    return leaf_nodes, leaf_edges
+
+
 def _leaf_segments(panels: PanelSet, grids, leaf_size: int):
     """The near-field table and the leaves' segment tables of a forest over ``grids`` (see
     :class:`PanelTree`): each grid's cached tables, offset to the forest, where its panels share
@@ -255,11 +265,7 @@ def _leaf_segments(panels: PanelSet, grids, leaf_size: int):
         else:
             c, n, e = _grid_segments(rows, cols, leaf_size, cell)
             counts.append(c)
-            n = n.copy()
-            n[LEAF_NODE_PANEL] += base
-            e = e.copy()
-            e[EDGE_P] += base
-            e[EDGE_Q] = np.where(e[EDGE_Q] >= 0, e[EDGE_Q] + base, -1)
+            n, e = _shift_segments(n, e, base)
             nodes.append(n)
             edges.append(e)
         base += rows * cols
@@ -439,12 +445,8 @@ class PanelTree:
             block[NEAR_NODE_BEGIN:NEAR_NODE_END + 1] += na
             block[NEAR_EDGE_BEGIN:NEAR_EDGE_END + 1] += ea
             near.append(block)
-            ln = t.leaf_nodes.astype(np.int64)
-            ln[LEAF_NODE_PANEL] += pb
+            ln, le = _shift_segments(t.leaf_nodes, t.leaf_edges, pb)
             leaf_nodes.append(ln)
-            le = t.leaf_edges.astype(np.int64)
-            le[EDGE_P] += pb
-            le[EDGE_Q] = np.where(le[EDGE_Q] >= 0, le[EDGE_Q] + pb, -1)
             leaf_edges.append(le)
         return cls(PanelSet.concatenate([t.panels for t in trees]),
                    np.ascontiguousarray(cat([t.perm + pb for t, pb in zip(trees, panel_base)]).astype(np.int32)),
