@@ -55,7 +55,11 @@ COARSE_CHORDWISE = 20
 CHORDWISE_DEFAULT_CASE = MeasuredChange("chordwise 24 -> 48", "the default case", -0.055, -0.033)
 CHORDWISE_PASSIVE_CASE = MeasuredChange("chordwise 20 -> 40", "the passive s/c = 4 paper case", -0.132, -0.110)
 
-#: Steps a period below which the active law's C_T and eta are not converged in the time step.
+#: Steps a period below which the active law's C_T and eta are not within about 1% of converged
+#: in the time step: its dwell at theta = 0 near the heave extremes lasts 4% of a period at A = 7 deg
+#: (St 0.3), under two steps at 40 a period. Measured with the switch impulses counted exactly
+#: (tbem 0.2.3; docs/method.md §8.2, §12.4), N_c 12, N_s 10, prescribed wake: 40 -> 80 steps moves
+#: C_T 0.13371 -> 0.13611 and eta 0.6919 -> 0.7046; from 80 on both stay within 0.8%.
 ACTIVE_LAW_STEPS = 80
 ACTIVE_LAW_TIME_STEP = MeasuredChange("40 -> 80 steps a period", "the active s/c = 4, A = 7 deg case (N_c 12)",
-                                      +0.010, +0.066)
+                                      +0.018, +0.018)

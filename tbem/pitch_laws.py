@@ -26,6 +26,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import brentq
 
 from tbem.accuracy import ACTIVE_LAW_TIME_STEP
 from tbem.newmark import Newmark, OscillatorState
@@ -33,6 +34,8 @@ from tbem.timediff import backward_derivative
 from tbem.validation import InputError, require_choice, require_positive, require_real
 
 PITCH_LAWS: dict[str, type] = {}
+#: Samples of a step's interval in which the active law looks for its switches.
+JUMP_SAMPLES = 8
 
 
 def register(cls):
@@ -48,6 +51,26 @@ class PitchState:
     theta: float
     thetadot: float
     thetaddot: float
+
+
+@dataclass(frozen=True)
+class RateJump:
+    """A jump of the pitch rate at time t [s]: thetadot goes from ``before`` to ``after`` [rad/s]."""
+
+    t: float
+    before: float
+    after: float
+
+    @property
+    def size(self) -> float:
+        """thetadot(t+) - thetadot(t-). [rad/s]"""
+        return self.after - self.before
+
+    @property
+    def mean_rate(self) -> float:
+        """(thetadot(t-) + thetadot(t+)) / 2, the rate an impulsive moment works against: the limit
+        of a smoothed jump, since the work of -I theta'' over it is I [thetadot²] / 2. [rad/s]"""
+        return 0.5 * (self.after + self.before)
 
 
 class PitchDiverged(RuntimeError):
@@ -92,6 +115,12 @@ class PitchLaw:
     def advance(self, t_next: float, moment: float) -> PitchState:
         """State at t_next (a predictor for implicit laws); ``moment`` is M_theta(t_n)."""
         return self.at(t_next)
+
+    def rate_jumps(self, t_start: float, t_end: float) -> list[RateJump]:
+        """The jumps of thetadot in (t_start, t_end] [s], oldest first; none for a law whose rate is
+        continuous. The solver counts their impulsive loads exactly instead of differencing them
+        (docs/method.md §8.2)."""
+        return []
 
     # ---- outputs -------------------------------------------------------------------------------
     @property
@@ -153,6 +182,30 @@ class HarmonicPitchLaw(PitchLaw):
         return {"law": self.name, "amplitude_rad": self.amplitude, "phase_rad": self.phase}
 
 
+def smooth_ramp(u: float, width: float) -> tuple[float, float, float]:
+    """max(0, u) smoothed over |u| < width, with its first two derivatives (docs/method.md §8.2).
+
+    S(u) = 0 for u <= -width and u for u >= width; in between S'' is the bump
+    (15 / 16 width) (1 - (u / width)²)², so S is C² (its third derivative is continuous too),
+    S >= max(0, u), S(u) - S(-u) = u and S(0) = 5 width / 32. width = 0 gives max(0, u) itself.
+
+    Returns
+    -------
+    (S, S', S'') : tuple of float
+        In the units of u, 1 and 1 / (units of u).
+    """
+    if width <= 0.0 or u >= width:
+        return (u, 1.0, 0.0) if u > 0.0 else (0.0, 0.0, 0.0)
+    if u <= -width:
+        return 0.0, 0.0, 0.0
+    v = u / width
+    v2 = v * v
+    value = width * (0.5 * (v + 1.0) + 15.0 / 16.0 * (v2 / 2.0 - v2 * v2 / 6.0 + v2**3 / 30.0 - 11.0 / 30.0))
+    slope = 0.5 + 15.0 / 16.0 * v * (1.0 - 2.0 * v2 / 3.0 + v2 * v2 / 5.0)
+    curvature = 15.0 / (16.0 * width) * (1.0 - v2) ** 2
+    return value, slope, curvature
+
+
 @register
 class ActivePitchLaw(PitchLaw):
     """Active pitch control, paper eqs. 6-8 (docs/method.md §8).
@@ -163,14 +216,21 @@ class ActivePitchLaw(PitchLaw):
     form, |alpha| = A is reached only at the switching instants and dips below A mid-stroke.
     ``variant="exact"`` holds |alpha| = A whenever beta > A: theta = sgn(hdot) (beta - A).
 
+    Both are written with the ramp max(0, beta - A): w = max(0, beta - A) / beta (seed) and
+    theta = sgn(hdot) max(0, beta - A) (exact). ``switch_width`` delta > 0 replaces the ramp by
+    :func:`smooth_ramp` over |beta - A| < delta, so that thetadot is C¹ instead of jumping at the
+    switch (the pitch moment then has no impulse there, §8.2, §12.4); |alpha| <= A still holds and
+    delta = 0 (the default) is the literal law.
+
     Rates are analytic (x = hdot/U): beta' = s x'/(1 + x²), beta'' = s [x''/(1 + x²) - 2 x x'²/(1 + x²)²]
-    with s = sgn(x); for the seed law g = w x, theta = atan(g), w' = A beta'/beta²,
-    w'' = A (beta''/beta² - 2 beta'²/beta³). theta is continuous at the switch; thetadot jumps.
+    with s = sgn(x); with the ramp S(u), u = beta - A, the seed law has w = S/beta,
+    w' = beta' (S'/beta - S/beta²), w'' = beta'' (S'/beta - S/beta²) + beta'² (S''/beta - 2 S'/beta² + 2 S/beta³),
+    g = w x and theta = atan(g). With delta = 0, theta is continuous at the switch and thetadot jumps.
     """
 
     name = "active"
     VARIANTS = ("seed", "exact")
-    config_keys = ("a_max_deg", "variant")
+    config_keys = ("a_max_deg", "variant", "switch_width_deg")
     example = {"law": "active", "a_max_deg": 7.0}
 
     @classmethod
@@ -181,41 +241,76 @@ class ActivePitchLaw(PitchLaw):
                      include_maximum=False, unit="deg")
         variant = "seed" if config.variant is None else config.variant
         require_choice("pitch.variant", variant, cls.VARIANTS)
-        return {"variant": variant}
+        width = 0.0 if config.switch_width_deg is None else config.switch_width_deg
+        # The ramp starts at beta = A - delta: delta < A / 2 keeps it clear of beta = 0 (where sgn(hdot)
+        # flips) and keeps w <= 1.
+        require_real("pitch.switch_width_deg", width, minimum=0.0, maximum=0.5 * config.a_max_deg,
+                     include_maximum=False, unit="deg")
+        return {"variant": variant, "switch_width_deg": width}
 
     @classmethod
     def from_case(cls, case, heave) -> "ActivePitchLaw":
-        return cls(math.radians(case.pitch.a_max_deg), heave, case.flow.speed, case.pitch.variant)
+        p = case.pitch
+        return cls(math.radians(p.a_max_deg), heave, case.flow.speed, p.variant,
+                   math.radians(p.switch_width_deg or 0.0))
 
-    def __init__(self, a_max: float, heave, speed: float, variant: str = "seed") -> None:
+    def __init__(self, a_max: float, heave, speed: float, variant: str = "seed", switch_width: float = 0.0) -> None:
         if variant not in self.VARIANTS:
             raise ValueError(f"variant = {variant!r} is unknown: choose one of {list(self.VARIANTS)}")
+        if not 0.0 <= switch_width < 0.5 * a_max:
+            raise ValueError(f"switch_width = {switch_width!r} rad must lie in [0, a_max / 2 = {0.5 * a_max!r})")
         self.a_max, self.heave, self.speed, self.variant = a_max, heave, speed, variant
+        self.switch_width = switch_width
 
     def at(self, t: float) -> PitchState:
         _, hd, hdd, hddd = self.heave.derivatives(t)
         U, A = self.speed, self.a_max
         x, xd, xdd = hd / U, hdd / U, hddd / U
         beta = math.atan(abs(x))
-        if beta <= A:
+        ramp, ramp_d, ramp_dd = smooth_ramp(beta - A, self.switch_width)
+        if ramp == 0.0 and ramp_d == 0.0:
             return PitchState(0.0, 0.0, 0.0)
         s = 1.0 if x > 0 else -1.0
         q = 1.0 + x * x
         bd = s * xd / q
         bdd = s * (xdd / q - 2.0 * x * xd * xd / (q * q))
         if self.variant == "exact":
-            return PitchState(s * (beta - A), s * bd, s * bdd)
-        w = 1.0 - A / beta
-        wd = A * bd / beta**2
-        wdd = A * (bdd / beta**2 - 2.0 * bd * bd / beta**3)
+            return PitchState(s * ramp, s * ramp_d * bd, s * (ramp_dd * bd * bd + ramp_d * bdd))
+        first = ramp_d / beta - ramp / beta**2
+        w = ramp / beta
+        wd = bd * first
+        wdd = bdd * first + bd * bd * (ramp_dd / beta - 2.0 * ramp_d / beta**2 + 2.0 * ramp / beta**3)
         g = w * x
         gd = wd * x + w * xd
         gdd = wdd * x + 2.0 * wd * xd + w * xdd
         r = 1.0 + g * g
         return PitchState(math.atan(g), gd / r, gdd / r - 2.0 * g * gd * gd / (r * r))
 
+    def rate_jumps(self, t_start: float, t_end: float) -> list[RateJump]:
+        """The switches in (t_start, t_end] [s] where beta crosses A, with thetadot on either side;
+        none with a smoothed switch (``switch_width`` > 0), whose rate is C¹."""
+        if self.switch_width > 0.0 or t_end <= t_start:
+            return []
+        # beta - A changes sign at a switch: |hdot| - U tan A, sampled finely enough that two
+        # switches (the dwell near a heave extreme can be shorter than a step) are not missed.
+        level = self.speed * math.tan(self.a_max)
+
+        def f(t):
+            return abs(self.heave.derivatives(t)[1]) - level
+
+        times = np.linspace(t_start, t_end, JUMP_SAMPLES + 1)
+        values = [f(t) for t in times]
+        jumps = []
+        for a, b, fa, fb in zip(times[:-1], times[1:], values[:-1], values[1:]):
+            if fb == 0.0 or (fa > 0.0) != (fb > 0.0) and fa != 0.0:
+                t_s = b if fb == 0.0 else brentq(f, a, b, xtol=1e-14 * max(1.0, abs(b)), rtol=4 * np.finfo(float).eps)
+                eps = 1e-9 * (t_end - t_start)
+                jumps.append(RateJump(t_s, self.at(t_s - eps).thetadot, self.at(t_s + eps).thetadot))
+        return [j for j in jumps if j.size != 0.0]
+
     def describe(self) -> dict:
-        return {"law": self.name, "a_max_rad": self.a_max, "variant": self.variant}
+        return {"law": self.name, "a_max_rad": self.a_max, "variant": self.variant,
+                "switch_width_rad": self.switch_width}
 
     @classmethod
     def warnings(cls, case) -> list[str]:
@@ -223,9 +318,10 @@ class ActivePitchLaw(PitchLaw):
 
         if case.numerics.steps_per_period >= ACTIVE_LAW_STEPS:
             return []
-        return [f"active pitch at {case.numerics.steps_per_period} steps a period: thetadot jumps where the inflow "
-                f"angle crosses A, so C_T and eta converge slowly in the time step (measured "
-                f"{ACTIVE_LAW_TIME_STEP.quote()}); use >= {ACTIVE_LAW_STEPS} steps a period"]
+        return [f"active pitch at {case.numerics.steps_per_period} steps a period: the law's short dwell at "
+                f"theta = 0 near the heave extremes (4% of a period at A = 7 deg, St 0.3) is barely resolved, so "
+                f"C_T and eta are not yet converged in the time step (measured {ACTIVE_LAW_TIME_STEP.quote()}); "
+                f"use >= {ACTIVE_LAW_STEPS} steps a period"]
 
 
 def strip_pitch_damping(density: float, speed: float, chord: float, span: float, pitch_axis: float) -> float:

@@ -40,11 +40,12 @@ PERIODICITY_TOLERANCE = 0.01
 
 def thrust_and_power(history: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per-step thrust T [N], hydrodynamic input power -(F_y hdot + M_theta thetadot) [W] and the
-    heave-actuator power -F_y hdot [W] from a Simulation history."""
+    heave-actuator power -F_y hdot [W] from a Simulation history, each with the impulses of the
+    pitch rate's jumps in the step spread over it (``impulse_*``; docs/method.md §8.2)."""
     force = history["force"]
-    thrust = -force[:, 0]
-    heave_power = -force[:, 1] * history["hdot"]
-    power = heave_power - history["pitch_moment"] * history["thetadot"]
+    thrust = -force[:, 0] - history["impulse_force"][:, 0]
+    heave_power = -force[:, 1] * history["hdot"] + history["impulse_heave_power"]
+    power = heave_power - history["pitch_moment"] * history["thetadot"] + history["impulse_pitch_power"]
     return thrust, power, heave_power
 
 
@@ -91,7 +92,7 @@ def summary(sim) -> dict:
     t_mean = period_mean(thrust, nsp, -1)
     p_mean = period_mean(power, nsp, -1)
     last = slice((periods - 1) * nsp, periods * nsp)
-    f_mean = hist["force"][last].mean(axis=0)
+    f_mean = (hist["force"] + hist["impulse_force"])[last].mean(axis=0)  # the switch impulses included
     periodicity = None
     if periods >= 2:
         t_prev = period_mean(thrust, nsp, -2)
@@ -247,10 +248,20 @@ def history_dataset(sim):
             "M_y": var(moment[:, 1], "N m", "moment y about the pivot"),
             "M_z": var(moment[:, 2], "N m", "moment z about the pivot"),
             "M_theta": var(hist["pitch_moment"], "N m", "pitch moment about the pitch axis, nose up"),
-            "T": var(thrust, "N", "thrust, -F_x"),
-            "P_in": var(power, "W", "hydrodynamic input power, -(F_y hdot + M_theta thetadot)"),
-            "P_heave": var(heave_power, "W", "heave actuator power, -F_y hdot"),
-            "P_pitch": var(power - heave_power, "W", "pitch actuator power, -M_theta thetadot"),
+            "T": var(thrust, "N", "thrust, -F_x (plus impulse_F_x)"),
+            "P_in": var(power, "W", "hydrodynamic input power, -(F_y hdot + M_theta thetadot) (plus the impulses' powers)"),
+            "P_heave": var(heave_power, "W", "heave actuator power, -F_y hdot (plus impulse_P_heave)"),
+            "P_pitch": var(power - heave_power, "W", "pitch actuator power, -M_theta thetadot (plus impulse_P_pitch)"),
+            # The impulsive loads of the pitch rate's jumps (the active law's switches), counted
+            # exactly and spread over the step that holds them (docs/method.md §8.2); zero elsewhere.
+            "impulse_F_x": var(hist["impulse_force"][:, 0], "N", "force impulse x of the pitch-rate jumps in the step, / dt"),
+            "impulse_F_y": var(hist["impulse_force"][:, 1], "N", "force impulse y of the pitch-rate jumps in the step, / dt"),
+            "impulse_M_theta": var(hist["impulse_pitch_moment"], "N m",
+                                   "nose-up moment impulse of the pitch-rate jumps in the step, / dt"),
+            "impulse_P_heave": var(hist["impulse_heave_power"], "W", "heave work of those impulses, -J_y hdot, / dt"),
+            "impulse_P_pitch": var(hist["impulse_pitch_power"], "W",
+                                   "pitch work of those impulses, -J_theta (thetadot- + thetadot+) / 2, / dt"),
+            "rate_jumps": var(hist["rate_jumps"], "1", "pitch-rate jumps in (t - dt, t]"),
             "d": var(hydrodynamic_centre(force, moment), "m",
                      f"hydrodynamic centre M_z / F_y, aft of the pitch axis (NaN where |F_y| < "
                      f"{CENTRE_MASK_FRACTION:g} max |F_y|)"),

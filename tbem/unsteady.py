@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tbem.forces import Loads, PressureLoads
+from tbem.forces import Loads, PressureLoads, nose_up_moment
 from tbem.heave import heave_from_case
 from tbem.kernels import PanelSet, VortexCore, get_backend
 from tbem.kernels.tree import PanelTree
@@ -204,6 +204,7 @@ class Simulation:
         # The body's cluster tree in its own frame: it moves rigidly with it (docs/method.md §5.7).
         self._body_tree = PanelTree.build(self.panels_body, [tuple(surface.shape)]) if self.num_strips else None
         self._added_inertia = None
+        self._mu_theta = None
         self.pitch_law.prepare(self.dt, self.added_inertia)
         self.pitch_state = self.pitch_law.initial(0.0)
         self.setup_seconds = time.perf_counter() - t0
@@ -220,6 +221,10 @@ class Simulation:
             "thetadot": np.zeros(n_t), "thetaddot": np.zeros(n_t), "alpha": np.zeros(n_t), "force": np.zeros((n_t, 3)),
             "moment": np.zeros((n_t, 3)), "pitch_moment": np.zeros(n_t), "mu_kutta": np.zeros((n_t, self.num_strips)),
             "coupling_iterations": np.zeros(n_t, dtype=np.int64),
+            # The impulses of the pitch rate's jumps in (t_{n-1}, t_n], divided by dt (_rate_jumps).
+            "impulse_force": np.zeros((n_t, 3)), "impulse_pitch_moment": np.zeros(n_t),
+            "impulse_heave_power": np.zeros(n_t), "impulse_pitch_power": np.zeros(n_t),
+            "rate_jumps": np.zeros(n_t, dtype=np.int64),
         }
         self.step_seconds = np.zeros(n_t)
         #: Seconds spent per phase of the steps so far: wake influence on the body (D_n mu_w),
@@ -276,9 +281,53 @@ class Simulation:
             pb = self.panels_body
             c, n = pb.centroid, pb.normal
             sigma_theta = n[:, 0] * c[:, 1] - n[:, 1] * c[:, 0]  # n·(y, -x, 0)
-            mu_theta = -self.system.solve(self.system.source_potential(sigma_theta))
-            self._added_inertia = float(-self.density * np.sum(mu_theta * sigma_theta * pb.area))
+            self._added_inertia = float(-self.density * np.sum(self.unit_rate_potential() * sigma_theta * pb.area))
         return self._added_inertia
+
+    def unit_rate_potential(self) -> np.ndarray:
+        """mu_theta = -C^-1 B sigma_theta: the body's potential per unit nose-up pitch rate, without
+        wake, in the body frame (constant for a rigid body). [m²/s per rad/s]"""
+        if self._mu_theta is None:
+            pb = self.panels_body
+            c, n = pb.centroid, pb.normal
+            sigma_theta = n[:, 0] * c[:, 1] - n[:, 1] * c[:, 0]  # n·(y, -x, 0)
+            self._mu_theta = -self.system.solve(self.system.source_potential(sigma_theta))
+        return self._mu_theta
+
+    def _rate_jumps(self) -> None:
+        """The pitch rate's jumps since the last step (prescribed laws with a discontinuous rate,
+        the active law's switches): their impulsive loads are counted exactly, not differenced.
+
+        A jump of thetadot by d at t_s in (t_{n-1}, t_n] makes mu jump by mu_theta d there. BDF2
+        across it would turn that into spikes of dmu/dt whose work uses thetadot after the jump,
+        not the mean across it, an error of I_a d² / 2 a switch that does not shrink with the step
+        (docs/method.md §8.2, §12.4). So the jump is taken out of the differenced history (the
+        stored mu gain mu_theta d, as if it had happened before them) and its impulse -rho mu_theta d
+        of pressure is integrated at the pose of t_s: a force and a moment impulse, whose work on
+        the heave is -J_y hdot(t_s) and on the pitch -J_theta (thetadot(t_s-) + thetadot(t_s+)) / 2,
+        spread over the step in the history's impulse_* series.
+        """
+        n, hist = self.n, self.history
+        if n == 0 or self.motion is not None or self.pitch_law.implicit:
+            return
+        jumps = self.pitch_law.rate_jumps((n - 1) * self.dt, n * self.dt)
+        if not jumps:
+            return
+        mu_theta = self.unit_rate_potential()
+        pb = self.panels_body
+        for jump in jumps:
+            self._mu_history = [mu + mu_theta * jump.size for mu in self._mu_history]
+            pose = self.state_at(jump.t, self.pitch_law.at(jump.t))
+            R = pose.rotation
+            panel = (self.density * jump.size * mu_theta * pb.area)[:, None] * (pb.normal @ R.T)
+            impulse = panel.sum(axis=0)
+            moment = np.cross(pb.centroid @ R.T, panel).sum(axis=0)  # about the pivot
+            j_theta = nose_up_moment(moment)
+            hist["impulse_force"][n] += impulse / self.dt
+            hist["impulse_pitch_moment"][n] += j_theta / self.dt
+            hist["impulse_heave_power"][n] += -impulse[1] * pose.hdot / self.dt
+            hist["impulse_pitch_power"][n] += -j_theta * jump.mean_rate / self.dt
+            hist["rate_jumps"][n] += 1
 
     def body_corners(self, state: BodyState) -> np.ndarray:
         """Body panel corners in frame A at ``state``, (N, 4, 3). [m]"""
@@ -512,6 +561,7 @@ class Simulation:
             raise RuntimeError("the simulation has run all its steps")
         t_start = time.perf_counter()
         t = self.n * self.dt
+        self._rate_jumps()
         if self.pitch_law.implicit and self.n > 0 and self.motion is None:
             result, sheet, iterations = self._solve_coupled(t)
         else:
@@ -545,7 +595,8 @@ class Simulation:
         """Mean thrust of each completed period. [N]"""
         nsp = self.case.numerics.steps_per_period
         done = self.n // nsp
-        return -self.history["force"][: done * nsp, 0].reshape(done, nsp).mean(axis=1)
+        thrust = -(self.history["force"] + self.history["impulse_force"])[: done * nsp, 0]
+        return thrust.reshape(done, nsp).mean(axis=1)
 
     def _check_periodicity(self) -> None:
         """Stop a run whose period-to-period change of mean thrust keeps growing.

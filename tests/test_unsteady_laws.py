@@ -15,7 +15,8 @@ NUMERICS = {"chordwise": 6, "spanwise": 6, "steps_per_period": 24, "periods": 2,
 
 def test_active_law_in_the_solver():
     """The solver poses the body with the law's state at every step (the law's own properties are
-    tested in test_pitch_laws.py), and eta is on the whole hydrodynamic power."""
+    tested in test_pitch_laws.py), and eta is on the whole hydrodynamic power, the switches'
+    impulses included."""
     case = Case.from_dict({"pitch": {"law": "active", "a_max_deg": 7.0}, "numerics": NUMERICS})
     sim = Simulation(case)
     sim.run()
@@ -25,12 +26,34 @@ def test_active_law_in_the_solver():
     np.testing.assert_allclose(sim.history["thetadot"], [p.thetadot for p in states], rtol=0, atol=1e-12)
     s = summary(sim)
     # The actively driven pitch: eta on the whole hydrodynamic power, written out here from the
-    # raw force and moment histories (paper eq. 3; M_theta = -M_z nose up).
+    # raw force and moment histories (paper eq. 3; M_theta = -M_z nose up) and the impulses.
     last = slice(24, 48)
     f, m, h = sim.history["force"][last], sim.history["moment"][last], sim.history
-    power = -(f[:, 1] * h["hdot"][last] + (-m[:, 2]) * h["thetadot"][last])
-    assert s["eta"] == pytest.approx(np.mean(-f[:, 0]) * case.flow.speed / np.mean(power), rel=1e-12)
+    power = (-(f[:, 1] * h["hdot"][last] + (-m[:, 2]) * h["thetadot"][last])
+             + h["impulse_heave_power"][last] + h["impulse_pitch_power"][last])
+    thrust = -f[:, 0] - h["impulse_force"][last, 0]
+    assert s["eta"] == pytest.approx(np.mean(thrust) * case.flow.speed / np.mean(power), rel=1e-12)
     assert s["eta_definition"].startswith("hydrodynamic")
+    # Four switches a period, each counted once, in the step whose interval holds it.
+    assert h["rate_jumps"][last].sum() == 4 and h["rate_jumps"].sum() == 8
+
+
+def test_switch_impulses_are_the_added_inertia_and_do_no_net_pitch_work():
+    """At a switch (theta = 0) the moment impulse is -I_a d theta' (I_a the BEM added inertia,
+    docs/method.md §7), the thrust impulse vanishes by the section's symmetry, and the pitch work of
+    a switch on and the next switch off cancel: I_a [theta'²] / 2 each, of opposite signs."""
+    case = Case.from_dict({"pitch": {"law": "active", "a_max_deg": 7.0}, "numerics": NUMERICS})
+    sim = Simulation(case)
+    sim.run()
+    h, dt = sim.history, sim.dt
+    steps = np.flatnonzero(h["rate_jumps"])
+    jumps = [j for n in steps for j in sim.pitch_law.rate_jumps((n - 1) * dt, n * dt)]
+    sizes = np.array([j.size for j in jumps])
+    np.testing.assert_allclose(h["impulse_pitch_moment"][steps] * dt, -sim.added_inertia() * sizes, rtol=1e-12)
+    assert np.max(np.abs(h["impulse_force"][steps, 0])) < 1e-9 * np.max(np.abs(h["impulse_force"][steps, 1]))
+    work = h["impulse_pitch_power"][steps] * dt
+    np.testing.assert_allclose(work, [0.5 * sim.added_inertia() * (j.after**2 - j.before**2) for j in jumps], rtol=1e-12)
+    assert abs(work.sum()) < 1e-12 * np.abs(work).sum()
 
 
 def passive_summary(steps_per_period, periods=3):
@@ -153,3 +176,28 @@ def test_a_new_law_is_one_class():
         np.testing.assert_allclose(sim.history["theta"], math.radians(3.0))
     finally:
         PITCH_LAWS.pop("fixed-for-test")
+
+
+def active_pitch_power(steps_per_period, periods=2, **pitch):
+    case = Case.from_dict({"pitch": {"law": "active", "a_max_deg": 7.0, **pitch},
+                           "numerics": {**NUMERICS, "chordwise": 8, "spanwise": 4,
+                                        "steps_per_period": steps_per_period, "periods": periods}})
+    sim = Simulation(case)
+    sim.run()
+    s = summary(sim)
+    return s["power_mean"] * (1.0 - s["C_P_heave"] / s["C_P_hydro"]), s
+
+
+def test_active_pitch_power_converges_in_the_time_step():
+    """With the switch impulses counted, the literal law's pitch power hardly moves with the step.
+
+    Measured on this case (N_c 8, N_s 4, prescribed wake, 2 periods): 168.6 / 172.4 / 171.0 W at
+    40 / 80 / 160 steps a period. Differenced (tbem <= 0.2.2) it was 273.0 / 241.4 / 239.4 W: 13%
+    from 40 to 80, and converging to a value 40% too high, because each switch was charged
+    I_a d² / 2 too much at any step (docs/method.md §8.2, §12.4). What is left at 40 steps (2.2%) is
+    the dwell at theta = 0, under two steps long at 40 a period.
+    """
+    p40, s40 = active_pitch_power(40)
+    p80, s80 = active_pitch_power(80)
+    assert p80 == pytest.approx(p40, rel=0.03)
+    assert s80["eta_hydro"] == pytest.approx(s40["eta_hydro"], rel=0.03)
