@@ -201,3 +201,19 @@ def test_active_pitch_power_converges_in_the_time_step():
     p80, s80 = active_pitch_power(80)
     assert p80 == pytest.approx(p40, rel=0.03)
     assert s80["eta_hydro"] == pytest.approx(s40["eta_hydro"], rel=0.03)
+
+
+@pytest.mark.slow
+def test_smoothed_switch_tends_to_the_counted_literal_law():
+    """The smoothed switch (no impulse at all, theta' C¹) converges, as its width delta falls, to the
+    literal law with its switch impulses counted (docs/method.md §12.4).
+
+    Measured on this case: literal 171.0 W (160 steps a period); delta = 2° at 640 steps 164.3 W,
+    delta = 1° at 1280 steps 168.5 W (each step fine enough to resolve its ramp, 2 delta / beta',
+    several times over). The differenced literal law gave 239.4 W, 40% above.
+    """
+    literal, _ = active_pitch_power(160)
+    wide, _ = active_pitch_power(640, switch_width_deg=2.0)
+    narrow, _ = active_pitch_power(1280, switch_width_deg=1.0)
+    assert abs(wide - literal) < 0.05 * literal
+    assert abs(narrow - literal) < 0.5 * abs(wide - literal)  # first order in delta
