@@ -144,7 +144,8 @@ class PitchConfig:
     filled in, and reads them as attributes (None for a key of another law). Frozen and hashable.
 
     harmonic: ``amplitude_deg`` (30), ``phase_deg`` (90). active (paper eqs. 6-8): ``a_max_deg`` A in
-    (0, 90), ``variant`` "seed" (default) or "exact". passive (paper eq. 4): ``stiffness`` K
+    (0, 90), ``variant`` "seed" (default) or "exact", ``switch_width_deg`` delta in [0, A/2) (0: the
+    literal switch; > 0: smoothed so that thetadot is C¹). passive (paper eq. 4): ``stiffness`` K
     [N m/rad] or ``stiffness_over_density`` K/rho [m⁵/(s² rad)]; ``damping_ratio`` zeta (1);
     ``inertia`` I [kg m²] or an aluminium shell ``shell_thickness`` t_sh [m] (0.01 c) and
     ``shell_density`` (2700 kg/m³); ``coupling`` "strong" (default), "added-inertia" or "explicit".

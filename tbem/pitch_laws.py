@@ -12,6 +12,8 @@ which one runs. A law declares:
   ``advance(t_next, M_theta(t_n))``; a law whose state at t_n depends on the moment at t_n
   (``implicit = True``, the strongly coupled passive law) also gives ``trial(theta)`` and
   ``response(moment)``, and the solver iterates the two to convergence within the step;
+* the jumps of its rate, if it has any: ``rate_jumps(t_start, t_end)`` (:class:`RateJump`; the
+  solver counts their impulses instead of differencing them, docs/method.md §8.2);
 * its outputs: ``describe()``, ``summary_fields(...)``, ``history_variables(...)`` and
   ``warnings(case)``.
 

@@ -12,7 +12,9 @@ docs/method.md §4-§6. :meth:`Simulation.step` runs one time step t_n = n dt as
    from the trailing edge, whose weights build W_n (on mu_K^n) and V_n (on mu_K^(n-1));
 3. **loads** from :class:`tbem.forces.PressureLoads` (unsteady Bernoulli with the body-frame
    dmu/dt, :func:`tbem.timediff.backward_derivative`); for a strongly coupled pitch law, phases
-   1-3 repeat on trial pitch states until the motion and the moment agree;
+   1-3 repeat on trial pitch states until the motion and the moment agree. A jump of the pitch
+   rate in the step (the active law's switches) is taken out of the differenced mu first, and
+   its impulse counted at its instant (:meth:`Simulation._rate_jumps`, docs/method.md §8.2);
 4. **record** the step and hand the observers a :class:`tbem.records.StepRecord`;
 5. **convect** every free wake node with U e_x plus the velocity induced by the body sources and
    all doublet sheets (vortex rings with a Vatistas core; free wake), or with U e_x alone
@@ -278,20 +280,22 @@ class Simulation:
         mu_theta = -C^-1 B sigma_theta its potential, I_a = -rho sum mu_theta sigma_theta A.
         """
         if self._added_inertia is None:
-            pb = self.panels_body
-            c, n = pb.centroid, pb.normal
-            sigma_theta = n[:, 0] * c[:, 1] - n[:, 1] * c[:, 0]  # n·(y, -x, 0)
-            self._added_inertia = float(-self.density * np.sum(self.unit_rate_potential() * sigma_theta * pb.area))
+            sigma_theta = self._unit_rate_sources()
+            self._added_inertia = float(-self.density * np.sum(self.unit_rate_potential() * sigma_theta
+                                                                 * self.panels_body.area))
         return self._added_inertia
+
+    def _unit_rate_sources(self) -> np.ndarray:
+        """sigma_theta = n·(-e_z x (x - X_p)) = n·(y, -x, 0): the normal velocity of a unit nose-up
+        rate in the body frame (pivot at the origin). [m/s per rad/s]"""
+        c, n = self.panels_body.centroid, self.panels_body.normal
+        return n[:, 0] * c[:, 1] - n[:, 1] * c[:, 0]
 
     def unit_rate_potential(self) -> np.ndarray:
         """mu_theta = -C^-1 B sigma_theta: the body's potential per unit nose-up pitch rate, without
         wake, in the body frame (constant for a rigid body). [m²/s per rad/s]"""
         if self._mu_theta is None:
-            pb = self.panels_body
-            c, n = pb.centroid, pb.normal
-            sigma_theta = n[:, 0] * c[:, 1] - n[:, 1] * c[:, 0]  # n·(y, -x, 0)
-            self._mu_theta = -self.system.solve(self.system.source_potential(sigma_theta))
+            self._mu_theta = -self.system.solve(self.system.source_potential(self._unit_rate_sources()))
         return self._mu_theta
 
     def _rate_jumps(self) -> None:
