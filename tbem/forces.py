@@ -139,3 +139,10 @@ class PressureLoads:
         panel_force = -(0.5 * density * speed**2) * cp[:, None] * (panels.vector_area @ R.T)
         arm = panels.centroid @ R.T  # c_A - x_p
         return Loads(q, cp, panel_force, panel_force.sum(axis=0), np.cross(arm, panel_force).sum(axis=0))
+
+
+def step_thrust(history: dict):
+    """Per-step thrust T = -F_x [N] of a Simulation history, with the impulses of the pitch rate's
+    jumps in the step spread over it (``impulse_force``; docs/method.md §8.2). The one definition
+    that the summary and the solver's periodicity check share."""
+    return -history["force"][:, 0] - history["impulse_force"][:, 0]

@@ -30,6 +30,7 @@ from tbem.accuracy import (
     CONVERGED_CHORDWISE,
     DEFAULT_CHORDWISE,
 )
+from tbem.forces import step_thrust
 from tbem.kernels.backend import current_arch
 
 #: Where |F_y| is below this fraction of max |F_y|, d(t) = M_z / F_y is masked (NaN).
@@ -43,7 +44,7 @@ def thrust_and_power(history: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     heave-actuator power -F_y hdot [W] from a Simulation history, each with the impulses of the
     pitch rate's jumps in the step spread over it (``impulse_*``; docs/method.md §8.2)."""
     force = history["force"]
-    thrust = -force[:, 0] - history["impulse_force"][:, 0]
+    thrust = step_thrust(history)
     heave_power = -force[:, 1] * history["hdot"] + history["impulse_heave_power"]
     power = heave_power - history["pitch_moment"] * history["thetadot"] + history["impulse_pitch_power"]
     return thrust, power, heave_power

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tbem.forces import Loads, PressureLoads, nose_up_moment
+from tbem.forces import Loads, PressureLoads, nose_up_moment, step_thrust
 from tbem.heave import heave_from_case
 from tbem.kernels import PanelSet, VortexCore, get_backend
 from tbem.kernels.tree import PanelTree
@@ -599,8 +599,7 @@ class Simulation:
         """Mean thrust of each completed period. [N]"""
         nsp = self.case.numerics.steps_per_period
         done = self.n // nsp
-        thrust = -(self.history["force"] + self.history["impulse_force"])[: done * nsp, 0]
-        return thrust.reshape(done, nsp).mean(axis=1)
+        return step_thrust(self.history)[: done * nsp].reshape(done, nsp).mean(axis=1)
 
     def _check_periodicity(self) -> None:
         """Stop a run whose period-to-period change of mean thrust keeps growing.
