@@ -405,7 +405,8 @@ def _run_check(args) -> int:
     PITCH_LAWS[case.pitch.law].from_case(case, heave)
     derived = {
         "frequency_Hz": case.frequency, "strouhal": case.strouhal, "reduced_frequency": case.reduced_frequency,
-        "dt_s": dt, "steps": steps, "core_radius_m": case.core_radius, "body_panels": body_panels,
+        "dt_s": dt, "steps": steps, "core_radius_m": case.core_radius,
+        "fast_wake_opening_ratio": case.fast_wake_opening_ratio, "body_panels": body_panels,
         "wake_panels_end": steps * nm.spanwise, "memory_MiB": round(memory / 2**20, 1),
         "memory_available_MiB": round(available_memory() / 2**20, 1),
     }
@@ -426,6 +427,7 @@ def _run_check(args) -> int:
         ("time step dt", f"{dt:.6g} s ({nm.steps_per_period} steps per period)"),
         ("steps", f"{steps} ({nm.periods} periods)"),
         ("vortex core radius r_c", f"{case.core_radius:.6g} m"),
+        ("wake far field", f"fast_wake = {nm.fast_wake}, treecode opening ratio theta = {case.fast_wake_opening_ratio:g}"),
         ("body panels", f"{body_panels} (2 x {nm.chordwise} chordwise x {nm.spanwise} spanwise)"),
         ("wake panels at the end", f"{steps * nm.spanwise} ({steps} steps x {nm.spanwise} spanwise)"),
         ("memory estimate", f"{memory / 2**20:.1f} MiB (of {available_memory() / 2**20:.0f} MiB available)"),

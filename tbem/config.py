@@ -46,6 +46,7 @@ from pathlib import Path
 from tbem.geometry.airfoils import Naca4
 from tbem.pitch_laws import PITCH_LAWS
 from tbem.validation import InputError, require_choice, require_int, require_positive, require_real, require_text
+from tbem.wake_evaluation import THETA
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -57,6 +58,11 @@ WAKE_MODELS = ("free", "prescribed")
 SYMMETRY_MODES = ("auto", "off")
 #: numerics.fast_wake: the hierarchical far field of the wake evaluations (docs/method.md §5.7).
 FAST_WAKE_MODES = ("auto", "on", "off")
+#: numerics.fast_wake_opening_ratio: the range a case may set for the treecode's opening ratio
+#: theta (default tbem.wake_evaluation.THETA, 0.3). Measured max-norm errors relative to the largest value, on rolled-up
+#: sheets of 10⁴ panels (docs/method.md §5.7): about 1e-3 to 4e-3 at 0.3, below 1e-5 at 0.06;
+#: beyond 0.5 a cluster's expansion is taken at twice its radius, where its truncation is ~1e-1.
+FAST_WAKE_OPENING_RANGE = (0.01, 0.5)
 #: numerics.core_model: the vortex core of the roll-up (tbem.kernels.core; docs/method.md §5.4).
 CORE_MODEL_CHOICES = ("vatistas", "rosenhead")
 
@@ -224,6 +230,7 @@ class NumericsConfig:
     spanwise_spacing: str = "cosine"
     mid_span_symmetry: str = "auto"
     fast_wake: str = "auto"
+    fast_wake_opening_ratio: float | None = None  # None: 0.3 (kept out of to_dict, so case hashes stay)
     core_model: str | None = None  # None: "vatistas" (kept out of to_dict, so case hashes stay)
     near_wake_length: float | None = None  # None: 0, the whole sheet rolls up (Case.near_wake_length)
     free_wake_length: float | None = None  # None: unlimited, every row rolls up (Case.free_wake_length)
@@ -244,6 +251,9 @@ class NumericsConfig:
         require_choice("numerics.mid_span_symmetry", self.mid_span_symmetry, SYMMETRY_MODES)
         require_text("numerics.fast_wake", self.fast_wake)
         require_choice("numerics.fast_wake", self.fast_wake, FAST_WAKE_MODES)
+        if self.fast_wake_opening_ratio is not None:
+            lo, hi = FAST_WAKE_OPENING_RANGE
+            require_real("numerics.fast_wake_opening_ratio", self.fast_wake_opening_ratio, minimum=lo, maximum=hi)
         if self.core_model is not None:
             require_text("numerics.core_model", self.core_model)
             require_choice("numerics.core_model", self.core_model, CORE_MODEL_CHOICES)
@@ -285,6 +295,12 @@ class Case:
     def core_model(self) -> str:
         """The roll-up's vortex core model (default "vatistas", order 2; docs/method.md §5.4)."""
         return self.numerics.core_model or "vatistas"
+
+    @property
+    def fast_wake_opening_ratio(self) -> float:
+        """The treecode's opening ratio theta (default 0.3; docs/method.md §5.7). [-]"""
+        theta = self.numerics.fast_wake_opening_ratio
+        return THETA if theta is None else float(theta)
 
     @property
     def near_wake_length(self) -> float:

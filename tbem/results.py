@@ -143,6 +143,7 @@ def summary(sim) -> dict:
         "mid_span_symmetry": case.numerics.mid_span_symmetry,
         "solved_half_span": sim.symmetric,
         "fast_wake": case.numerics.fast_wake,
+        "fast_wake_opening_ratio": case.fast_wake_opening_ratio,
         "arch": current_arch() if sim.kernels.__name__.endswith("influence") else "numpy",
         "wake_evaluations": wake_evaluations(sim.wake_evaluator),
         "strouhal": case.strouhal,
@@ -217,7 +218,8 @@ def wake_attributes(sim) -> dict:
             "steps_per_period": int(case.numerics.steps_per_period), "core_radius": float(case.core_radius),
             "core_model": case.core_model, "near_wake_length": float(case.near_wake_length),
             "free_wake_length": float(case.free_wake_length),
-            "fast_wake": case.numerics.fast_wake, "wake": case.numerics.wake, "pitch_law": case.pitch.law,
+            "fast_wake": case.numerics.fast_wake, "fast_wake_opening_ratio": case.fast_wake_opening_ratio,
+            "wake": case.numerics.wake, "pitch_law": case.pitch.law,
             "units": "SI: density kg/m3, speed m/s, chord span heave_amplitude core_radius near_wake_length free_wake_length m (inf: unlimited), frequency Hz, dt s"}
 
 

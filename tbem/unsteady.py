@@ -164,7 +164,8 @@ class Simulation:
         self.motion = motion
         self.core = VortexCore(case.core_radius, case.core_model, 2.0)  # the order 2 is Vatistas's only
         self.free_wake = nm.wake == "free"
-        self.wake_evaluator = wake_evaluator or evaluator_for(nm.fast_wake, backend, self.core, far_field=far_field)
+        self.wake_evaluator = wake_evaluator or evaluator_for(nm.fast_wake, backend, self.core, far_field=far_field,
+                                                              theta=case.fast_wake_opening_ratio)
         # The newest panel's sub-rows seen from a collocation point are merged where they end within
         # STRIP_MERGE times its distance from the TE (exact: 0 with far_field=False; docs/method.md §4.2).
         self.strip_merge = STRIP_MERGE if far_field else 0.0

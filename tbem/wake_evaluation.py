@@ -252,19 +252,35 @@ class AutoEvaluator(WakeEvaluator):
         return self._pick("velocity", points, list(doublets) + list(sources)).velocity(points, doublets, sources)
 
 
+def auto_thresholds(theta: float = THETA) -> dict:
+    """The receiver-panel pairs from which "auto" takes the treecode of opening ratio ``theta``.
+
+    AUTO_TREE_PAIRS were measured at THETA. A smaller theta opens more nodes, so the treecode's
+    crossover with the direct sum moves up; the thresholds are scaled by sqrt(THETA / theta), which
+    is conservative on the measurement (benchmarks/bench_wake.py on its rolled sheet at theta =
+    0.06, velocity at the nodes plus potential beside them: the treecode took 0.019 / 0.082 / 0.569 s
+    against the direct sum's 0.021 / 0.115 / 0.783 s at 300 / 990 / 3000 panels, so it is already
+    as fast at 1e5 pairs a call, where the scaled thresholds still pick the direct sum). A larger
+    theta keeps the thresholds.
+    """
+    scale = max(1.0, (THETA / float(theta)) ** 0.5)
+    return {kind: pairs * scale for kind, pairs in AUTO_TREE_PAIRS.items()}
+
+
 def evaluator_for(fast_wake: str, backend: str = "taichi", core: VortexCore = NO_CORE, *,
-                  far_field: bool = True) -> WakeEvaluator:
+                  far_field: bool = True, theta: float = THETA) -> WakeEvaluator:
     """The evaluator of a ``numerics.fast_wake`` setting: "off" direct, "on" treecode, "auto" both
-    (the direct sum alone on the NumPy backend, whose treecode is a parity reference)."""
+    (the direct sum alone on the NumPy backend, whose treecode is a parity reference); ``theta`` is
+    the treecode's opening ratio (``numerics.fast_wake_opening_ratio``)."""
     direct = DirectEvaluator(backend, core, far_field=far_field)
     if fast_wake == "off" or (fast_wake == "auto" and backend == "numpy"):
         # The NumPy treecode walks every receiver in Python: a parity reference, not a fast path.
         return direct
-    tree = TreeEvaluator(backend, core)
+    tree = TreeEvaluator(backend, core, theta=theta)
     if fast_wake == "on":
         return tree
     if fast_wake == "auto":
-        return AutoEvaluator(direct, tree)
+        return AutoEvaluator(direct, tree, auto_thresholds(theta))
     raise ValueError(f"fast_wake = {fast_wake!r} is unknown: choose one of ['auto', 'on', 'off']")
 
 

@@ -372,3 +372,67 @@ def test_leaves_that_share_no_corners_are_summed_ring_by_ring(kernels):
     exact = DirectEvaluator(core=CORE, far_field=False).velocity(points, [Sheet(shifted, mu, ((6, 8),))])
     np.testing.assert_allclose(treecode.tree_doublet_velocity(points, tree, mu, theta=0.01, core=CORE), exact,
                                rtol=0, atol=1e-13 * np.max(np.abs(exact)))
+
+
+def _solver_wake():
+    """The last wake of the paper's passive s/c = 6 case (tbem 0.2.2, N_c 48, N_s 40, 80 steps a
+    period, 4 periods, free wake frozen after a period): 12 760 rolled-up panels, stored in float32
+    with its body's nodes (tests/data/rolled_wake_ppc_s6.npz)."""
+    from pathlib import Path
+
+    data = np.load(Path(__file__).parent / "data" / "rolled_wake_ppc_s6.npz")
+    nodes, mu = data["wake_nodes"].astype(float), data["wake_mu"].astype(float)
+    sheet = Sheet(PanelSet.from_corners(sheet_corners(nodes)), mu.ravel(), (mu.shape,))
+    collocation = PanelSet.from_corners(sheet_corners(data["body_nodes"].astype(float))).centroid
+    return nodes, sheet, collocation
+
+
+def test_the_opening_ratio_puts_a_solver_wake_within_1e5_of_the_exact_sums(kernels):
+    """``numerics.fast_wake_opening_ratio`` is the treecode's error control (docs/method.md §5.7).
+
+    On a solver's rolled-up wake of 12 760 panels, max-norm errors against the exact sums relative
+    to the largest value, measured:
+
+    * theta = 0.06: the roll-up velocity at the nodes 4.2e-6 (at all 13 120 nodes 4.4e-6; 1.7e-3
+      at the default 0.3), the potential 0.1 c beside every third node 8.9e-6;
+    * theta = 0.03: the potential at the body's collocation points 4.3e-6. There 0.06 gives 7.4e-5:
+      the far wake's alternating rings nearly cancel at the body, so the clusters' truncation errors,
+      which add, are large against the small sum. The solver's direct sum (point forms beyond 25
+      panel diameters) is 6.9e-5 off there too.
+    """
+    nodes, sheet, collocation = _solver_wake()
+    assert sheet.panels.num_panels >= 10_000
+    points = nodes.reshape(-1, 3)
+    rng = np.random.default_rng(0)
+    receivers = points[np.sort(rng.choice(len(points), 2000, replace=False))]
+    beside = points[::3] + np.array([0.0, 0.1, 0.0])
+    exact = DirectEvaluator(core=CORE, far_field=False)
+
+    def error(fast, reference):
+        return np.max(np.abs(fast - reference)) / np.max(np.abs(reference))
+
+    fine, finer = TreeEvaluator(core=CORE, theta=0.06), TreeEvaluator(core=CORE, theta=0.03)
+    assert error(fine.velocity(receivers, [sheet]), exact.velocity(receivers, [sheet])) < 1e-5
+    assert error(fine.potential(beside, [sheet]), exact.potential(beside, [sheet])) < 1e-5
+    assert error(finer.potential(collocation, [sheet]), exact.potential(collocation, [sheet])) < 1e-5
+
+
+def test_a_case_sets_the_opening_ratio_and_its_outputs_record_it():
+    """The case's fast_wake_opening_ratio reaches the treecode and auto's thresholds (scaled by
+    sqrt(0.3 / theta) below 0.3), and out-of-range values are refused with the key and the range."""
+    from tbem.config import Case, NumericsConfig
+    from tbem.validation import InputError
+    from tbem.wake_evaluation import AUTO_TREE_PAIRS, THETA, AutoEvaluator, evaluator_for
+
+    assert Case().fast_wake_opening_ratio == THETA == 0.3
+    assert "fast_wake_opening_ratio" not in Case().to_dict()["numerics"]  # case hashes stay
+    case = Case(numerics=NumericsConfig(fast_wake_opening_ratio=0.075))
+    assert case.fast_wake_opening_ratio == 0.075
+    assert Case.from_dict(case.to_dict()).fast_wake_opening_ratio == 0.075
+    auto = evaluator_for("auto", theta=case.fast_wake_opening_ratio)
+    assert isinstance(auto, AutoEvaluator) and auto.tree.theta == 0.075
+    assert auto.thresholds == {k: 2.0 * v for k, v in AUTO_TREE_PAIRS.items()}
+    assert evaluator_for("auto", theta=0.5).thresholds == AUTO_TREE_PAIRS
+    for bad in (0.0, 0.6, float("nan")):
+        with pytest.raises(InputError, match="fast_wake_opening_ratio"):
+            NumericsConfig(fast_wake_opening_ratio=bad)
