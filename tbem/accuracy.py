@@ -57,9 +57,10 @@ CHORDWISE_PASSIVE_CASE = MeasuredChange("chordwise 20 -> 40", "the passive s/c =
 
 #: Steps a period below which the active law's C_T and eta are not within about 1% of converged
 #: in the time step: its dwell at theta = 0 near the heave extremes lasts 4% of a period at A = 7 deg
-#: (St 0.3), under two steps at 40 a period. Measured with the switch impulses counted exactly
-#: (tbem 0.2.3; docs/method.md §8.2, §12.4), N_c 12, N_s 10, prescribed wake: 40 -> 80 steps moves
-#: C_T 0.13371 -> 0.13611 and eta 0.6919 -> 0.7046; from 80 on both stay within 0.8%.
+#: (St 0.3), under two steps at 40 a period. Measured with the switch impulses counted exactly and
+#: the jumps of mu_K shed as steps (tbem 0.2.4; docs/method.md §8.2, §12.4), N_c 12, N_s 10,
+#: prescribed wake: 40 -> 80 steps moves C_T 0.13528 -> 0.13657 and eta 0.6956 -> 0.7064; from 80
+#: on C_T stays within 0.15% and eta within 0.3% of the 640-step values.
 ACTIVE_LAW_STEPS = 80
 ACTIVE_LAW_TIME_STEP = MeasuredChange("40 -> 80 steps a period", "the active s/c = 4, A = 7 deg case (N_c 12)",
-                                      +0.018, +0.018)
+                                      +0.0095, +0.0155)

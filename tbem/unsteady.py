@@ -48,7 +48,7 @@ from tbem.records import StepRecord
 from tbem.resources import largest_panel_count, require_memory, simulation_memory
 from tbem.symmetry import MidSpanMirror
 from tbem.timediff import backward_derivative
-from tbem.wake import Wake, sheet_corners
+from tbem.wake import Wake, sheet_corners, step_profile
 from tbem.wake_evaluation import Sheet, evaluator_for
 
 
@@ -208,6 +208,8 @@ class Simulation:
         self._body_tree = PanelTree.build(self.panels_body, [tuple(surface.shape)]) if self.num_strips else None
         self._added_inertia = None
         self._mu_theta = None
+        # The jumps of mu_K in this step, (d (N_s,), fraction of the step): shed as steps (_rate_jumps).
+        self._shed_steps: list[tuple[np.ndarray, float]] = []
         self.pitch_law.prepare(self.dt, self.added_inertia)
         self.pitch_state = self.pitch_law.initial(0.0)
         self.setup_seconds = time.perf_counter() - t0
@@ -311,8 +313,16 @@ class Simulation:
         of pressure is integrated at the pose of t_s: a force and a moment impulse, whose work on
         the heave is -J_y hdot(t_s) and on the pitch -J_theta (thetadot(t_s-) + thetadot(t_s+)) / 2,
         spread over the step in the history's impulse_* series.
+
+        The jump also changes mu_K by d E mu_theta at t_s. That part of the shed circulation is a
+        step of the newest panel's strength where the fluid that left the TE at t_s lies, a
+        fraction 1 - (t_s - t_{n-1}) / dt of its length from the TE, not a share of its linear ramp
+        (self._shed_steps; the solve, the roll-up and the released row follow it, step_profile).
+        Spread over the ramp, the jump's vortex sat up to U dt from where it was shed, and C_T and
+        eta depended on where the switch fell in the step (docs/method.md §8.2, §12.4).
         """
         n, hist = self.n, self.history
+        self._shed_steps = []
         if n == 0 or self.motion is not None or self.pitch_law.implicit:
             return
         jumps = self.pitch_law.rate_jumps((n - 1) * self.dt, n * self.dt)
@@ -333,6 +343,21 @@ class Simulation:
             hist["impulse_heave_power"][n] += -impulse[1] * pose.hdot / self.dt
             hist["impulse_pitch_power"][n] += -j_theta * jump.mean_rate / self.dt
             hist["rate_jumps"][n] += 1
+            if self.num_strips:
+                kutta_jump = (mu_theta[self.upper] - mu_theta[self.lower]) * jump.size
+                self._shed_steps.append((kutta_jump, (jump.t - (n - 1) * self.dt) / self.dt))
+
+    def _shed_step_potential(self, receivers, state: BodyState, V: np.ndarray, jump: np.ndarray,
+                             fraction: float) -> np.ndarray:
+        """Potential at ``receivers`` of a jump ``jump`` (N_s,) of mu_K at ``fraction`` of the step,
+        as it lies on the newest panel: the panel's node strengths carry it (mu_K^n after the
+        jump), so it is taken out of their linear ramp (-V jump: V is the far edge's weight s, s
+        the fraction from the TE) and put back as a constant -jump over the part shed before it,
+        from s = 1 - fraction to the far edge (exact: a constant-strength panel per strip)."""
+        te, far = self.newest_edges(state)
+        start = te + (1.0 - fraction) * (far - te)
+        near_w, far_w = self.kernels.linear_strip_potential(receivers, start, far, np.array([0.0, 1.0]))
+        return V @ jump - (near_w + far_w) @ jump
 
     def body_corners(self, state: BodyState) -> np.ndarray:
         """Body panel corners in frame A at ``state``, (N, 4, 3). [m]"""
@@ -340,7 +365,8 @@ class Simulation:
 
     def frozen_sheet(self) -> Sheet | None:
         """The released wake as one doublet sheet: the rows nearest the trailing edge split into
-        sub-rows that follow the linear strength between their node rows, the rest at their means."""
+        sub-rows that follow the linear strength between their node rows (and the steps of the
+        jumps shed inside their step, Wake.steps), the rest at their means."""
         wake, R = self.wake, self.wake_resolution
         rows = wake.num_rows
         if rows == 0 or self.num_strips == 0:
@@ -357,7 +383,10 @@ class Simulation:
             sub = nodes[r][None] + t[:, None, None] * (nodes[r + 1] - nodes[r])[None]
             corners.append(sheet_corners(sub))
             t_mid = 0.5 * (t[1:] + t[:-1])
-            mu.append((node_mu[r][None] + t_mid[:, None] * (node_mu[r + 1] - node_mu[r])[None]).ravel())
+            strength = node_mu[r][None] + t_mid[:, None] * (node_mu[r + 1] - node_mu[r])[None]
+            for jump, fraction in wake.steps.get(r, ()):  # a jump of mu_K shed inside the row's step
+                strength = strength + np.outer(step_profile(t[:-1], t[1:], fraction), jump)
+            mu.append(strength.ravel())
             grids.append((m, self.num_strips))
         return Sheet(PanelSet.from_corners(np.concatenate(corners)), np.concatenate(mu), tuple(grids))
 
@@ -408,6 +437,8 @@ class Simulation:
                                                        eta=self.strip_merge)
             if self._mu_kutta_previous is not None:  # at the start the far edge carries no circulation
                 rhs -= V @ self._mu_kutta_previous
+            for jump, fraction in self._shed_steps:  # a jump of mu_K shed at its instant (_rate_jumps)
+                rhs -= self._shed_step_potential(receivers, state, V, jump, fraction)
         t_solve = time.perf_counter()
         if self.num_strips:
             mu, mu_k = self.system.solve_kutta(rhs, W, self.upper, self.lower)
@@ -510,7 +541,11 @@ class Simulation:
             body = self.panels_body.moved(state.rotation, state.pivot)
             body_tree = self._body_tree.moved(body, state.rotation, state.pivot)
             newest_mu = (np.outer(self.weight_current, result.mu_kutta)
-                         + np.outer(self.weight_previous, result.mu_kutta_previous)).ravel()
+                         + np.outer(self.weight_previous, result.mu_kutta_previous))
+            edges = self.subrow_edges  # s from the TE; the step profile's t = 1 - s runs from the far edge
+            for jump, fraction in self._shed_steps:
+                newest_mu = newest_mu + np.outer(step_profile(1.0 - edges[1:], 1.0 - edges[:-1], fraction), jump)
+            newest_mu = newest_mu.ravel()
             shape = tuple(self.body.surface.shape)
             doublets = ([Sheet(body, result.mu, (shape,), body_tree),
                          Sheet(newest, newest_mu, ((len(self.weight_current), self.num_strips),))]
@@ -556,7 +591,7 @@ class Simulation:
             raise SimulationDiverged(f"step {self.n} (t = {t:.6g} s): {exc}") from None
         if self.num_strips:
             te = result.state.to_frame_a(self.te_body)
-            self.wake.release(te + self.dt * te_velocity, te_velocity, result.mu_kutta, t)
+            self.wake.release(te + self.dt * te_velocity, te_velocity, result.mu_kutta, t, steps=self._shed_steps)
         if not np.all(np.isfinite(self.wake.active_nodes)):
             raise SimulationDiverged(f"step {self.n} (t = {t:.6g} s): wake nodes are not finite after convection")
 

@@ -8,6 +8,12 @@ Helmholtz: the strengths are frozen on material rows, so shed circulation is con
 Between W_L and the trailing edge lies the newest panel (the solver owns it: it moves with the
 body), released into this sheet at the end of each step. Buffers are allocated once for the run.
 
+A jump of the bound circulation inside a step (the active pitch law's switches: the pitch rate,
+hence mu_K, jumps at an instant t_s between two steps) is shed as a step of strength at the
+fraction of its panel row where the fluid that left the trailing edge at t_s lies, not as part
+of the linear ramp between the node rows (:func:`step_profile`; docs/method.md §8.2). A row's
+``steps`` keep it: its mean strength includes it, and its sub-rows near the trailing edge follow it.
+
 Panel corners run (W_k+1,j, W_k+1,j+1, W_k,j+1, W_k,j): counter-clockwise about a normal that
 points to the side continuing the upper surface, so that mu_wake = [phi] = phi_upper - phi_lower.
 """
@@ -26,6 +32,29 @@ def sheet_corners(nodes: np.ndarray) -> np.ndarray:
     (R * N_s, 4, 3) in the wake's corner order (see the module docstring)."""
     corners = np.stack([nodes[1:, :-1], nodes[1:, 1:], nodes[:-1, 1:], nodes[:-1, :-1]], axis=2)
     return corners.reshape(-1, 4, 3)
+
+
+def step_profile(lower, upper, fraction):
+    """Mean over [lower, upper] of c(t) = (1 - t) - [t < fraction]: the strength a jump of unit size
+    adds to a panel row, as a function of the fraction t along it (0 at its older node row, 1 at
+    its younger one), when the jump happened at ``fraction`` of the row's step.
+
+    The row's node strengths are mu_K before the step and mu_K after it (the jump included), and
+    the linear ramp between them spreads the jump d over the row; the true strength is the pre-jump
+    branch on the older part, t < fraction, and the post-jump branch on the younger part. c is the
+    difference for d = 1: zero at both node rows, a step of +1 at ``fraction``, and a ramp that
+    removes the jump from the linear part. Its mean over the whole row is 1/2 - fraction.
+
+    Parameters
+    ----------
+    lower, upper : array_like
+        Sub-row bounds, 0 <= lower < upper <= 1.
+    fraction : float
+        (t_s - t_{n-1}) / dt of the jump, in [0, 1].
+    """
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    older = np.clip((fraction - lower) / (upper - lower), 0.0, 1.0)  # the share of the sub-row shed before t_s
+    return 1.0 - 0.5 * (lower + upper) - older
 
 
 class Wake:
@@ -49,6 +78,8 @@ class Wake:
         self.mu = np.zeros((self.capacity, self.num_spanwise))
         self.node_mu = np.zeros((self.capacity + 1, self.num_spanwise))
         self.shed_time = np.zeros(self.capacity)  # when each row left the body [s]
+        #: Panel row -> [(d, fraction)]: the jumps of mu_K (N_s,) shed inside the row's step (step_profile).
+        self.steps: dict[int, list[tuple[np.ndarray, float]]] = {}
         self.num_rows = 0
         self._started = False
 
@@ -95,7 +126,8 @@ class Wake:
         self.previous_velocity[:rows] = velocity
         self.moves[:rows] += 1
 
-    def release(self, nodes: np.ndarray, velocity: np.ndarray, node_mu: np.ndarray, time: float) -> None:
+    def release(self, nodes: np.ndarray, velocity: np.ndarray, node_mu: np.ndarray, time: float,
+                steps=()) -> None:
         """Freeze the newest panel into the sheet (the first call only places the first free node
         row: the starting panel's vorticity is then the edge of the sheet, the starting vortex).
 
@@ -110,6 +142,9 @@ class Wake:
             new panel row gets the mean of it and the previous node row's. [m²/s]
         time : float
             When the row left the body. [s]
+        steps : sequence of (ndarray of shape (N_s,), float)
+            The jumps of mu_K inside the row's step, each with the fraction of the step at which
+            it happened: the row's mean gains d (1/2 - fraction) (:func:`step_profile`). [m²/s]
         """
         if not self._started:
             self.nodes[0], self.previous_velocity[0], self.moves[0] = nodes, velocity, 1
@@ -120,6 +155,10 @@ class Wake:
             raise WakeCapacityError(f"wake capacity of {self.capacity} rows exceeded")
         k = self.num_rows
         self.mu[k] = 0.5 * (self.node_mu[k] + node_mu)
+        if steps:
+            self.steps[k] = [(np.asarray(d, dtype=float), float(f)) for d, f in steps]
+            for d, f in self.steps[k]:
+                self.mu[k] += d * (0.5 - f)
         self.node_mu[k + 1] = node_mu
         self.shed_time[k] = time
         self.nodes[k + 1] = nodes

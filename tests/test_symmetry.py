@@ -45,8 +45,11 @@ def test_mirror_body_system_equals_the_full_one(kernels):
     np.testing.assert_allclose(mu_kh, mu_k, rtol=0, atol=1e-12 * np.max(np.abs(mu_k)))
 
 
-def _run(n_s, mode, wake="free", steps=40):
-    case = Case(numerics=NumericsConfig(chordwise=10, spanwise=n_s, steps_per_period=steps, periods=1, wake=wake,
+def _run(n_s, mode, wake="free", steps=40, pitch=None):
+    from tbem.config import PitchConfig
+
+    case = Case(pitch=PitchConfig(**(pitch or {})),
+                numerics=NumericsConfig(chordwise=10, spanwise=n_s, steps_per_period=steps, periods=1, wake=wake,
                                         mid_span_symmetry=mode, fast_wake="off"))
     sim = Simulation(case)
     sim.run()
@@ -70,6 +73,25 @@ def test_half_and_full_solves_agree_to_round_off(kernels, n_s):
         np.abs(half.history["force"]))
     nodes = half.wake.active_nodes
     assert np.array_equal(nodes[:, ::-1] * np.array([1.0, 1.0, -1.0]), nodes)
+
+
+def test_half_and_full_solves_agree_through_the_active_laws_switches(kernels):
+    """The active law's four switches a period (impulses, and jumps of mu_K shed as steps,
+    docs/method.md §8.2) with a free wake: the half solve equals the full one to 1e-10."""
+    pitch = {"law": "active", "a_max_deg": 7.0}
+    full, half = _run(9, "off", pitch=pitch), _run(9, "auto", pitch=pitch)
+    assert half.symmetric and half.history["rate_jumps"].sum() == 4 == len(half.wake.steps)
+    for key in ("force", "moment", "mu_kutta", "impulse_force"):
+        a, b = half.history[key], full.history[key]
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-10 * np.max(np.abs(b)))
+    np.testing.assert_allclose(half.wake.active_mu, full.wake.active_mu, rtol=0, atol=1e-10 * np.max(np.abs(full.wake.active_mu)))
+    # The wake nodes: to within the full solve's own mirror asymmetry, round-off that the roll-up
+    # amplifies where the sheet is wound up (measured 1.5e-9 in rows 6-8, 1e-12 elsewhere; the
+    # half solve is symmetric exactly), or 1e-10.
+    nodes = full.wake.active_nodes
+    asymmetry = np.max(np.abs(nodes[:, ::-1] * np.array([1.0, 1.0, -1.0]) - nodes))
+    assert np.max(np.abs(half.wake.active_nodes - nodes)) <= max(1e-10, 2.0 * asymmetry)
+    assert asymmetry < 1e-8
 
 
 def test_asymmetric_input_falls_back_to_the_full_solve(kernels):

@@ -188,19 +188,56 @@ def active_pitch_power(steps_per_period, periods=2, **pitch):
     return s["power_mean"] * (1.0 - s["C_P_heave"] / s["C_P_hydro"]), s
 
 
-def test_active_pitch_power_converges_in_the_time_step():
-    """With the switch impulses counted, the literal law's pitch power hardly moves with the step.
+def test_active_law_converges_in_the_time_step():
+    """With the switch impulses counted and the jumps of mu_K shed at their instants, the literal
+    law's C_T, eta and pitch power converge in the step: each change at most 0.6 of the one before.
 
-    Measured on this case (N_c 8, N_s 4, prescribed wake, 2 periods): 168.6 / 172.4 / 171.0 W at
-    40 / 80 / 160 steps a period. Differenced (tbem <= 0.2.2) it was 273.0 / 241.4 / 239.4 W: 13%
-    from 40 to 80, and converging to a value 40% too high, because each switch was charged
-    I_a d² / 2 too much at any step (docs/method.md §8.2, §12.4). What is left at 40 steps (2.2%) is
-    the dwell at theta = 0, under two steps long at 40 a period.
+    Measured on this case (N_c 8, N_s 4, prescribed wake, 2 periods) at 40 / 80 / 160 steps a period:
+    C_T 0.269889 / 0.270534 / 0.270783 (ratio 0.39), eta_hydro 1.18099 / 1.18419 / 1.18415 (-0.01),
+    pitch power 166.7 / 171.8 / 172.9 W (0.22). With the jumps of mu_K spread over their step's
+    linear ramp (tbem 0.2.3) C_T read 0.266405 / 0.269649 / 0.271471, eta 1.17872 / 1.18233 /
+    1.18667 (ratio 1.2) and the pitch power 168.6 / 172.4 / 171.0 W (no order): the shed vortex of
+    a jump sat up to U dt from where it was shed, by where the switch fell in the step. Differenced
+    (tbem <= 0.2.2) the pitch power was 273.0 / 241.4 / 239.4 W, converging to a value 40% too high
+    (docs/method.md §8.2, §12.4). eta is above 1 on this mesh: N_c 8 over-predicts the thrust.
     """
-    p40, s40 = active_pitch_power(40)
-    p80, s80 = active_pitch_power(80)
-    assert p80 == pytest.approx(p40, rel=0.03)
-    assert s80["eta_hydro"] == pytest.approx(s40["eta_hydro"], rel=0.03)
+    ladder = [active_pitch_power(n) for n in (40, 80, 160)]
+    for name, values in (("C_T", [s["C_T"] for _, s in ladder]), ("eta_hydro", [s["eta_hydro"] for _, s in ladder]),
+                         ("pitch power", [p for p, _ in ladder])):
+        d1, d2 = values[1] - values[0], values[2] - values[1]
+        assert abs(d2) <= 0.6 * abs(d1), (name, values)
+
+
+def test_a_jump_of_the_bound_circulation_is_shed_as_a_step():
+    """step_profile: the strength a unit jump of mu_K adds to its panel row is zero at both node
+    rows, steps by +1 where the jump was shed, and its means over sub-rows add up to the row's
+    mean 1/2 - fraction; in the solver each switch leaves one such row, whose mean is the node
+    rows' mean plus d (1/2 - fraction)."""
+    from tbem.wake import step_profile
+
+    for fraction in (0.0, 0.17, 0.5, 0.83, 1.0):
+        assert step_profile(0.0, 1.0, fraction) == pytest.approx(0.5 - fraction, abs=1e-15)
+        edges = np.linspace(0.0, 1.0, 401)
+        parts = step_profile(edges[:-1], edges[1:], fraction)
+        assert np.sum(parts * np.diff(edges)) == pytest.approx(0.5 - fraction, abs=1e-14)
+        mid = 0.5 * (edges[1:] + edges[:-1])
+        exact = (1.0 - mid) - (mid < fraction)
+        away = np.abs(mid - fraction) > 0.01
+        np.testing.assert_allclose(parts[away], exact[away], rtol=0, atol=1e-12)
+    case = Case.from_dict({"pitch": {"law": "active", "a_max_deg": 7.0}, "numerics": NUMERICS})
+    sim = Simulation(case)
+    sim.run()
+    wake = sim.wake
+    assert len(wake.steps) == 8 == sim.history["rate_jumps"].sum()  # one row a switch, 4 a period
+    mu_theta = sim.unit_rate_potential()
+    for row, steps in wake.steps.items():
+        (jump, fraction), = steps
+        # Row k is released by step k + 1 (step 0 only places the first node row): its jump lies in (t_k, t_k+1].
+        (law_jump,) = sim.pitch_law.rate_jumps(row * sim.dt, (row + 1) * sim.dt)
+        assert fraction == pytest.approx((law_jump.t - row * sim.dt) / sim.dt, abs=1e-12)
+        np.testing.assert_allclose(jump, (mu_theta[sim.upper] - mu_theta[sim.lower]) * law_jump.size, rtol=1e-12)
+        mean = 0.5 * (wake.node_mu[row] + wake.node_mu[row + 1]) + jump * (0.5 - fraction)
+        np.testing.assert_allclose(wake.mu[row], mean, rtol=1e-12)
 
 
 @pytest.mark.slow
@@ -208,12 +245,15 @@ def test_smoothed_switch_tends_to_the_counted_literal_law():
     """The smoothed switch (no impulse at all, theta' C¹) converges, as its width delta falls, to the
     literal law with its switch impulses counted (docs/method.md §12.4).
 
-    Measured on this case: literal 171.0 W (160 steps a period); delta = 2° at 640 steps 164.3 W,
-    delta = 1° at 1280 steps 168.5 W (each step fine enough to resolve its ramp, 2 delta / beta',
-    several times over). The differenced literal law gave 239.4 W, 40% above.
+    Measured on this case: literal 172.9 W (160 steps a period; 171.0 W before the jumps of mu_K
+    were shed at their instants); delta = 2° at 640 steps 164.3 W, delta = 1° at 1280 steps 168.5 W
+    (each step fine enough to resolve its ramp, 2 delta / beta', several times over). The smoothed
+    values fall at first order in delta: extrapolated to delta = 0, 2 x 168.5 - 164.3 = 172.7 W, 0.1%
+    from the literal law. The differenced literal law gave 239.4 W, 40% above.
     """
     literal, _ = active_pitch_power(160)
     wide, _ = active_pitch_power(640, switch_width_deg=2.0)
     narrow, _ = active_pitch_power(1280, switch_width_deg=1.0)
-    assert abs(wide - literal) < 0.05 * literal
-    assert abs(narrow - literal) < 0.5 * abs(wide - literal)  # first order in delta
+    assert abs(wide - literal) < 0.06 * literal
+    assert abs(narrow - literal) < abs(wide - literal)  # converging as delta falls
+    assert abs((2.0 * narrow - wide) - literal) < 0.01 * literal  # first order in delta, to the literal law
