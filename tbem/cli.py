@@ -509,6 +509,11 @@ def _run_converge(args) -> int:
             else:
                 tail = f"order {e['order']:.2f}, extrapolated {e['extrapolated']:.5g}"
             print(f"    {f:<4} {values}   {tail}; error {e['error']:.2g} ({100 * e['relative_error']:.2f}%)")
+        for flag in ladder["under_resolved"]:
+            n = ladder["numerics"][flag["level"]]
+            print(f"    note: level {flag['level'] + 1} ({n['chordwise']}x{n['spanwise']}/{n['steps_per_period']}) is "
+                  f"under-resolved where the finest level is not, so this ladder's estimate rests on it "
+                  f"(--refine ladders upwards): {flag['warnings'][0]}")
     print("  error estimate of the finest run (sum over the ladders): " + ", ".join(
         f"{f} {100 * result['figures'][f]['relative_error_estimate']:.2f}%" for f in FIGURES))
     if args.out is not None:

@@ -9,7 +9,10 @@ and for each figure f (C_T, C_P, eta) with values f_1, f_2, f_3 (coarse to fine)
     Richardson limit f_inf = f_3 + d_2 / (r^p - 1),  error estimate |f_inf - f_3|.
 
 When the ladder does not converge monotonically (d_1 / d_2 <= 1, or a sign change) no order is
-claimed and the error estimate is the largest change on the ladder, |d_1| or |d_2|. By default
+claimed and the error estimate is the largest change on the ladder, |d_1| or |d_2|. A level whose
+run warns of an accuracy limit that the finest level does not (the active law's dwell below 80
+steps a period, a coarse chordwise mesh) is listed in the ladder's ``under_resolved`` with those
+warnings: its values still enter the analysis, and the estimate is then only as good as that rung. By default
 the ladder *coarsens* the case as given (the case is the finest level, the others cost 1/2 and
 1/4 of it in time, 1/16 and 1/256 of its matrix work in the mesh), so it is cheap enough to run on
 any case; ``refine=True`` refines it instead.
@@ -19,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from dataclasses import dataclass
 
 from tbem.validation import InputError
@@ -129,12 +133,30 @@ def converge(case, *, knobs=KNOBS, refine: bool = False, run=None, progress=None
             "numerics": [dataclasses.asdict(c.numerics) for c in cases],
             "seconds": [s.get("seconds_steps", 0.0) + s.get("seconds_setup", 0.0) for s in summaries],
             "figures": {f: richardson([s[f] for s in summaries]).to_dict() for f in FIGURES},
+            "under_resolved": under_resolved(summaries),
         }
     out["figures"] = {}
     for f in FIGURES:
         finest = [out["ladders"][k]["figures"][f] for k in knobs]
         out["figures"][f] = {"error_estimate": sum(e["error"] for e in finest),
                              "relative_error_estimate": sum(e["relative_error"] for e in finest)}
+    return out
+
+
+def under_resolved(summaries) -> list[dict]:
+    """The levels (0-based, coarse to fine) whose summaries warn of an accuracy limit that the
+    finest level's does not, each as {"level": k, "warnings": [...]} (the summaries' ``warnings``; a
+    warning's first clause names the limit, so that is what is compared, its numbers left out:
+    "chordwise = 12 panels per side" and "chordwise = 48 ..." are the same limit)."""
+    def limits(s):
+        return {re.sub(r"[0-9.]+", "#", w.split(":")[0]): w for w in s.get("warnings", [])}
+
+    finest = set(limits(summaries[-1]))
+    out = []
+    for level, s in enumerate(summaries[:-1]):
+        extra = [w for key, w in limits(s).items() if key not in finest]
+        if extra:
+            out.append({"level": level, "warnings": extra})
     return out
 
 

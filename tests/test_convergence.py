@@ -74,3 +74,25 @@ def test_cli_converge_writes_convergence_json(tmp_path, capsys):
     case.write_text("[numerics]\nsteps_per_period = 20\n")
     assert main(["converge", str(case), "--knob", "time"]) == 2
     assert "cannot be coarsened" in capsys.readouterr().err
+
+
+def test_converge_names_the_levels_below_a_resolved_range():
+    """A coarse level whose run warns of a limit the finest level does not (the active law below
+    80 steps a period) is listed with its warning; a limit every level shares (a coarse chordwise
+    mesh, whatever its number) is not."""
+    case = Case.from_dict({"pitch": {"law": "active", "a_max_deg": 7.0},
+                           "numerics": {"chordwise": 16, "spanwise": 16, "steps_per_period": 80}})
+    mesh_note = "chordwise = {} panels per side: screening values"
+
+    def run(c):
+        nm = c.numerics
+        notes = [mesh_note.format(nm.chordwise)]
+        if nm.steps_per_period < 80:
+            notes.append(f"active pitch at {nm.steps_per_period} steps a period: the dwell is barely resolved")
+        return {"C_T": 0.1, "C_P": 0.2, "eta": 0.5, "warnings": notes}
+
+    out = converge(case, run=run)
+    flags = out["ladders"]["time"]["under_resolved"]
+    assert [f["level"] for f in flags] == [0, 1]
+    assert flags[0]["warnings"] == ["active pitch at 20 steps a period: the dwell is barely resolved"]
+    assert out["ladders"]["mesh"]["under_resolved"] == []
