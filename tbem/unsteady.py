@@ -347,14 +347,14 @@ class Simulation:
                 kutta_jump = (mu_theta[self.upper] - mu_theta[self.lower]) * jump.size
                 self._shed_steps.append((kutta_jump, (jump.t - (n - 1) * self.dt) / self.dt))
 
-    def _shed_step_potential(self, receivers, state: BodyState, V: np.ndarray, jump: np.ndarray,
+    def _shed_step_potential(self, receivers, te: np.ndarray, far: np.ndarray, V: np.ndarray, jump: np.ndarray,
                              fraction: float) -> np.ndarray:
         """Potential at ``receivers`` of a jump ``jump`` (N_s,) of mu_K at ``fraction`` of the step,
         as it lies on the newest panel: the panel's node strengths carry it (mu_K^n after the
         jump), so it is taken out of their linear ramp (-V jump: V is the far edge's weight s, s
         the fraction from the TE) and put back as a constant -jump over the part shed before it,
-        from s = 1 - fraction to the far edge (exact: a constant-strength panel per strip)."""
-        te, far = self.newest_edges(state)
+        from s = 1 - fraction to the far edge (exact: a constant-strength panel per strip). ``te`` and
+        ``far`` are the newest panel's edges (:meth:`newest_edges`)."""
         start = te + (1.0 - fraction) * (far - te)
         near_w, far_w = self.kernels.linear_strip_potential(receivers, start, far, np.array([0.0, 1.0]))
         return V @ jump - (near_w + far_w) @ jump
@@ -433,12 +433,12 @@ class Simulation:
             if frozen is not None:
                 rhs -= self.wake_evaluator.potential(receivers, [frozen])
             # Influence of the newest panel's sub-rows, per strip: W_n on mu_K^n, V_n on mu_K^(n-1).
-            W, V = self.kernels.linear_strip_potential(receivers, *self.newest_edges(state), self.subrow_edges,
-                                                       eta=self.strip_merge)
+            te, far = self.newest_edges(state)
+            W, V = self.kernels.linear_strip_potential(receivers, te, far, self.subrow_edges, eta=self.strip_merge)
             if self._mu_kutta_previous is not None:  # at the start the far edge carries no circulation
                 rhs -= V @ self._mu_kutta_previous
             for jump, fraction in self._shed_steps:  # a jump of mu_K shed at its instant (_rate_jumps)
-                rhs -= self._shed_step_potential(receivers, state, V, jump, fraction)
+                rhs -= self._shed_step_potential(receivers, te, far, V, jump, fraction)
         t_solve = time.perf_counter()
         if self.num_strips:
             mu, mu_k = self.system.solve_kutta(rhs, W, self.upper, self.lower)
