@@ -447,7 +447,8 @@ def _add_converge(sub) -> None:
         "converge",
         help="error bars on C_T, C_P and eta: the case on ladders of three time steps and meshes",
         description="Run CASE (default: the built-in case) at three time steps and three meshes refined by 2 (by "
-        "default the case is the finest level and the ladders coarsen it, so the extra cost is under the case's own), "
+        "default the case is the finest level and the ladders coarsen it, so the extra cost is under the case's own; an "
+        "active-law time ladder starts at the law's 80 steps a period instead, and refines from there), "
         "and print for C_T, C_P and eta the values, the observed order, the Richardson-extrapolated value and an "
         "error estimate (docs/method.md §12).",
     )
@@ -501,6 +502,10 @@ def _run_converge(args) -> int:
         ladder = result["ladders"][knob]
         levels = ", ".join(f"{n['chordwise']}x{n['spanwise']}/{n['steps_per_period']}" for n in ladder["numerics"])
         print(f"  {knob} ladder (chordwise x spanwise / steps a period: {levels}):")
+        if not args.refine and ladder["levels"][-1] > 0:
+            print(f"    note: the pitch law is under-resolved below {ladder['numerics'][0]['steps_per_period']} steps a "
+                  "period, so this ladder starts there and refines the case instead of coarsening it "
+                  "(docs/method.md §12.4)")
         for f in FIGURES:
             e = ladder["figures"][f]
             values = " -> ".join(f"{v:.5g}" for v in e["values"])

@@ -16,6 +16,15 @@ warnings: its values still enter the analysis, and the estimate is then only as 
 the ladder *coarsens* the case as given (the case is the finest level, the others cost 1/2 and
 1/4 of it in time, 1/16 and 1/256 of its matrix work in the mesh), so it is cheap enough to run on
 any case; ``refine=True`` refines it instead.
+
+One exception: where the case's pitch law names a time-step floor (its ``warnings`` for a level
+that the case itself does not raise: the active law below 80 steps a period, whose dwell at
+theta = 0 lasts under two steps at 40), the time ladder starts at the floor instead of below it and
+refines from there (an active case at 80 steps: 80 / 160 / 320, about 7x the case's time instead of
+0.75x). Coarsened below the floor, that ladder measured the dwell's resolution, not the case's error:
+on the paper's APC s/c 4 case eta changes by +1.9% from 40 to 80 steps and by +0.06% from 160 to 320
+(README, the paper-case ladders). The mesh ladder never shifts up (refining a mesh twice costs 256x
+its matrix work); its coarse levels are only flagged.
 """
 
 from __future__ import annotations
@@ -77,12 +86,36 @@ def richardson(values, ratio: float = RATIO) -> Estimate:
     return Estimate((f1, f2, f3), None, None, max(abs(d1), abs(d2)))
 
 
-def ladder_cases(case, knob: str, refine: bool = False) -> list:
-    """The three cases of one ladder, coarse to fine (the given case is the finest unless refine)."""
+def ladder_levels(case, knob: str, refine: bool = False) -> tuple:
+    """The ladder's levels as powers of the ratio applied to the case, coarse to fine: (-2, -1, 0)
+    when coarsening, (0, 1, 2) when refining, and for a time ladder that would coarsen below the
+    pitch law's floor, shifted up until its coarsest level is at the floor (module docstring)."""
     if knob not in KNOBS:
         raise InputError(f"knob = {knob!r} is unknown: choose one of {list(KNOBS)}")
+    if refine:
+        return (0, 1, 2)
+    if knob != "time":
+        return (-2, -1, 0)
+    from tbem.pitch_laws import PITCH_LAWS
+
+    law = PITCH_LAWS[case.pitch.law]
+    own = set(_limit_keys(law.warnings(case)))
     nm = case.numerics
-    levels = (0, 1, 2) if refine else (-2, -1, 0)
+    for shift in range(3):
+        spp = nm.steps_per_period * float(RATIO) ** (shift - 2)
+        if spp < 8 or spp != int(spp):
+            return (-2, -1, 0)  # cannot be coarsened that far: ladder_cases says so
+        coarsest = dataclasses.replace(case, numerics=dataclasses.replace(nm, steps_per_period=int(spp)))
+        if set(_limit_keys(law.warnings(coarsest))) <= own:
+            return (shift - 2, shift - 1, shift)
+    return (0, 1, 2)
+
+
+def ladder_cases(case, knob: str, refine: bool = False) -> list:
+    """The three cases of one ladder, coarse to fine (:func:`ladder_levels`: the given case is the
+    finest, unless refine or the pitch law's time-step floor move the ladder up)."""
+    levels = ladder_levels(case, knob, refine)
+    nm = case.numerics
     out = []
     for level in levels:
         f = float(RATIO) ** level
@@ -130,6 +163,7 @@ def converge(case, *, knobs=KNOBS, refine: bool = False, run=None, progress=None
                 progress(knob, level, c)
             summaries.append(run(c))
         out["ladders"][knob] = {
+            "levels": list(ladder_levels(case, knob, refine)),
             "numerics": [dataclasses.asdict(c.numerics) for c in cases],
             "seconds": [s.get("seconds_steps", 0.0) + s.get("seconds_setup", 0.0) for s in summaries],
             "figures": {f: richardson([s[f] for s in summaries]).to_dict() for f in FIGURES},
@@ -149,7 +183,7 @@ def under_resolved(summaries) -> list[dict]:
     warning's first clause names the limit, so that is what is compared, its numbers left out:
     "chordwise = 12 panels per side" and "chordwise = 48 ..." are the same limit)."""
     def limits(s):
-        return {re.sub(r"[0-9.]+", "#", w.split(":")[0]): w for w in s.get("warnings", [])}
+        return dict(zip(_limit_keys(s.get("warnings", [])), s.get("warnings", [])))
 
     finest = set(limits(summaries[-1]))
     out = []
@@ -158,6 +192,11 @@ def under_resolved(summaries) -> list[dict]:
         if extra:
             out.append({"level": level, "warnings": extra})
     return out
+
+
+def _limit_keys(warnings) -> list[str]:
+    """What each warning is about: its first clause with the numbers left out."""
+    return [re.sub(r"[0-9.]+", "#", w.split(":")[0]) for w in warnings]
 
 
 def _run_case(case) -> dict:

@@ -7,7 +7,7 @@ import pytest
 
 from tbem.cli import main
 from tbem.config import Case
-from tbem.convergence import converge, ladder_cases, richardson
+from tbem.convergence import converge, ladder_cases, ladder_levels, richardson, under_resolved
 from tbem.validation import InputError
 
 
@@ -77,22 +77,44 @@ def test_cli_converge_writes_convergence_json(tmp_path, capsys):
 
 
 def test_converge_names_the_levels_below_a_resolved_range():
-    """A coarse level whose run warns of a limit the finest level does not (the active law below
-    80 steps a period) is listed with its warning; a limit every level shares (a coarse chordwise
-    mesh, whatever its number) is not."""
-    case = Case.from_dict({"pitch": {"law": "active", "a_max_deg": 7.0},
-                           "numerics": {"chordwise": 16, "spanwise": 16, "steps_per_period": 80}})
+    """A coarse level whose run warns of a limit the finest level does not is listed with its
+    warning; a limit every level shares (a coarse chordwise mesh, whatever its number) is not."""
     mesh_note = "chordwise = {} panels per side: screening values"
+    dwell = "active pitch at {} steps a period: the dwell is barely resolved"
+    summaries = [{"warnings": [mesh_note.format(n)] + ([dwell.format(s)] if s < 80 else [])}
+                 for n, s in ((4, 20), (8, 40), (16, 80))]
+    flags = under_resolved(summaries)
+    assert [f["level"] for f in flags] == [0, 1]
+    assert flags[0]["warnings"] == [dwell.format(20)]
+    assert under_resolved(summaries[1:]) == [{"level": 0, "warnings": [dwell.format(40)]}]
+
+
+def test_an_active_time_ladder_starts_at_the_laws_floor_and_refines():
+    """Coarsened below 80 steps a period the active law's dwell is under two steps (docs/method.md
+    §12.4), so its time ladder starts at 80 and refines; from a finer case it coarsens only down to
+    80. The mesh ladder and the other laws coarsen as before, and --refine refines."""
+    def active(steps):
+        return Case.from_dict({"pitch": {"law": "active", "a_max_deg": 7.0},
+                               "numerics": {"chordwise": 16, "spanwise": 16, "steps_per_period": steps}})
+
+    def steps(c, **kw):
+        return [x.numerics.steps_per_period for x in ladder_cases(c, "time", **kw)]
+
+    assert steps(active(80)) == [80, 160, 320] and ladder_levels(active(80), "time") == (0, 1, 2)
+    assert steps(active(160)) == [80, 160, 320] and ladder_levels(active(160), "time") == (-1, 0, 1)
+    assert steps(active(320)) == [80, 160, 320] and steps(active(640)) == [160, 320, 640]
+    assert steps(active(40)) == [10, 20, 40]  # the case itself is below the floor: nothing to gain
+    assert steps(active(80), refine=True) == [80, 160, 320]
+    assert [x.numerics.chordwise for x in ladder_cases(active(80), "mesh")] == [4, 8, 16]
+    assert steps(Case.from_dict({"numerics": {"steps_per_period": 80}})) == [20, 40, 80]
 
     def run(c):
-        nm = c.numerics
-        notes = [mesh_note.format(nm.chordwise)]
-        if nm.steps_per_period < 80:
-            notes.append(f"active pitch at {nm.steps_per_period} steps a period: the dwell is barely resolved")
-        return {"C_T": 0.1, "C_P": 0.2, "eta": 0.5, "warnings": notes}
+        return {"C_T": 0.1 + 1.0 / c.numerics.steps_per_period, "C_P": 0.2, "eta": 0.5,
+                "warnings": [f"active pitch at {c.numerics.steps_per_period} steps a period: dwell"]
+                if c.numerics.steps_per_period < 80 else []}
 
-    out = converge(case, run=run)
-    flags = out["ladders"]["time"]["under_resolved"]
-    assert [f["level"] for f in flags] == [0, 1]
-    assert flags[0]["warnings"] == ["active pitch at 20 steps a period: the dwell is barely resolved"]
-    assert out["ladders"]["mesh"]["under_resolved"] == []
+    out = converge(active(80), knobs=("time",), run=run)
+    ladder = out["ladders"]["time"]
+    assert ladder["levels"] == [0, 1, 2] and ladder["under_resolved"] == []
+    assert [n["steps_per_period"] for n in ladder["numerics"]] == [80, 160, 320]
+    assert ladder["figures"]["C_T"]["extrapolated"] == pytest.approx(0.1)
