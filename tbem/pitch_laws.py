@@ -28,7 +28,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 from tbem.accuracy import ACTIVE_LAW_TIME_STEP
 from tbem.newmark import Newmark, OscillatorState
@@ -305,6 +304,8 @@ class ActivePitchLaw(PitchLaw):
         jumps = []
         for a, b, fa, fb in zip(times[:-1], times[1:], values[:-1], values[1:]):
             if fb == 0.0 or (fa > 0.0) != (fb > 0.0) and fa != 0.0:
+                from scipy.optimize import brentq  # here, not at import: scipy.optimize costs 0.35 s a process
+
                 t_s = b if fb == 0.0 else brentq(f, a, b, xtol=1e-14 * max(1.0, abs(b)), rtol=4 * np.finfo(float).eps)
                 eps = 1e-9 * (t_end - t_start)
                 jumps.append(RateJump(t_s, self.at(t_s - eps).thetadot, self.at(t_s + eps).thetadot))

@@ -46,6 +46,16 @@ ROW_DIAMETER = 31
 TABLE_ROWS = 32
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a x b of (N, 3) arrays: np.cross's arithmetic, bitwise, without its per-call
+    overhead (about 0.1 ms, five times for each wake sheet a step builds)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
 def far_field_squared(far_field_factor: float | None) -> float | None:
     """Check a far-field factor and return its square (None: every evaluation exact).
 
@@ -128,7 +138,7 @@ class PanelSet:
         p1, p2, p3, p4 = (corners[:, k] for k in range(4))
         d13 = p3 - p1
         d24 = p4 - p2
-        vector_area = 0.5 * np.cross(d13, d24)
+        vector_area = 0.5 * _cross(d13, d24)
         area = np.linalg.norm(vector_area, axis=1)
         if corners.shape[0] and np.min(area) <= 0.0:
             bad = int(np.argmin(area))
@@ -140,8 +150,8 @@ class PanelSet:
         # centroids (exact symmetry of the far-field forms; the solid angle off the panel does
         # not depend on the split at all).
         def split_centroid(a, b, c, d):
-            t1 = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
-            t2 = 0.5 * np.linalg.norm(np.cross(c - a, d - a), axis=1)
+            t1 = 0.5 * np.linalg.norm(_cross(b - a, c - a), axis=1)
+            t2 = 0.5 * np.linalg.norm(_cross(c - a, d - a), axis=1)
             return ((a + b + c) * t1[:, None] + (a + c + d) * t2[:, None]) / (3.0 * (t1 + t2)[:, None])
 
         area_centroid = 0.5 * (split_centroid(p1, p2, p3, p4) + split_centroid(p2, p3, p4, p1))

@@ -155,10 +155,30 @@ def grid_cell_order(corners: np.ndarray) -> int | None:
     # satisfies several, whose segment sums differ by round-off, so the choice must not depend on
     # anything but the grid (a sweep's worker gives the results of a local run, bitwise).
     corner = corners[:3, :3]
-    for index, (order, _) in enumerate(CELL_ORDERS):
-        if _cell_order_holds(corner, order) and _cell_order_holds(corners, order):
-            return index
+    flat = corner.reshape(-1, 3)
+    screened = np.all(flat[None] == flat[_first_writers(*corner.shape[:2])], axis=(1, 2))  # (orders,)
+    for index in np.flatnonzero(screened):
+        if _cell_order_holds(corners, CELL_ORDERS[index][0]):
+            return int(index)
     return None
+
+
+@lru_cache(maxsize=16)
+def _first_writers(rows: int, cols: int) -> np.ndarray:
+    """For a (rows x cols) block and each entry of :data:`CELL_ORDERS`: the flat (panel, corner)
+    index of the first corner that names the same grid node as each corner, (orders, rows*cols*4).
+    A corner order holds on the block exactly when every corner equals its node's first writer
+    (the screen of :func:`grid_cell_order`, all orders in one comparison)."""
+    out = np.empty((len(CELL_ORDERS), rows * cols * 4), dtype=np.int64)
+    for index, (order, _) in enumerate(CELL_ORDERS):
+        first = {}
+        for i in range(rows):
+            for j in range(cols):
+                for k, (di, dj) in enumerate(order):
+                    flat = (i * cols + j) * 4 + k
+                    out[index, flat] = first.setdefault((i + di, j + dj), flat)
+    out.flags.writeable = False
+    return out
 
 
 @lru_cache(maxsize=64)
