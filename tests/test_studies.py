@@ -43,3 +43,33 @@ def test_fig2_script_runs_its_quick_sweep_and_draws_d_of_t(tmp_path):
     assert done.returncode == 0, done.stderr
     assert "median d/c" in done.stdout
     assert (out / "fig2_centre.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("name", ["fig4", "fig7"])
+def test_a_charts_mesh_error_sweep_runs_and_is_read_as_error_bars(name, tmp_path):
+    """studies/error_bars/*.toml: the corner points of a chart on three chordwise meshes, refined by
+    2; studies/mesh_error.py gives each point's order, Richardson limit and the chart level's
+    distance from it (here the quick form: one point at N_c 6 / 12 / 24)."""
+    import json
+    import subprocess
+    import sys
+
+    studies = STUDIES[0].parents[1]
+    sweep = load_sweep(studies / "error_bars" / f"{name}.toml")
+    assert len(sweep.points) >= 12 and {p.case.numerics.chordwise for p in sweep.points} == {24, 48, 96}
+    out = tmp_path / name
+    assert main(["sweep", str(studies / "error_bars" / f"{name}.toml"), "--out", str(out), "--quick",
+                 "--workers", "2"]) == 0
+    done = subprocess.run([sys.executable, str(studies / "mesh_error.py"), str(out), "--level", "12", "--json"],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    (row,) = json.loads(done.stdout)
+    assert row["status"] == "ok" and len(row["C_T"]["values"]) == 3
+    e = row["C_T"]
+    if e["order"] is not None:  # the limit and the level's distance follow from the three values
+        v = e["values"]
+        assert e["extrapolated"] == pytest.approx(v[2] + (v[2] - v[1]) / (2 ** e["order"] - 1))
+        assert e["level_above_limit"] == pytest.approx(v[1] / e["extrapolated"] - 1)
+    missing = subprocess.run([sys.executable, str(studies / "mesh_error.py"), str(tmp_path / "none")],
+                             capture_output=True, text=True, timeout=120)
+    assert missing.returncode == 2 and "does not exist" in missing.stderr
