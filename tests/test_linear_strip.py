@@ -31,15 +31,45 @@ def test_unmerged_equals_the_sub_row_sum(kernels, newest):
 
 
 def test_merging_moves_the_influence_by_what_was_measured(kernels, newest):
-    """STRIP_MERGE = 0.1: 1.7e-6 (TE weight) and 3.2e-5 (far-edge weight) of the largest values on
-    N_c 24, N_s 48; the merged part uses two-point Gauss in s, so the change is mostly the
-    constant sub-rows' own error, and halving the ratio does not halve it."""
+    """STRIP_MERGE = 0.1: 2.4e-6 (TE weight) and 2.8e-5 (far-edge weight) of the largest values on
+    N_c 24, N_s 48 with the blended merge of tbem 0.2.6 (1.7e-6 and 3.2e-5 with the hard switch
+    before); the merged part uses two-point Gauss in s, so the change is mostly the constant
+    sub-rows' own error, and halving the ratio does not halve it (1.5e-6 / 1.8e-5 at 0.05)."""
     sim, state, receivers = newest
     k = kernels["taichi"]
     exact = k.linear_strip_potential(receivers, *sim.newest_edges(state), sim.subrow_edges)
     merged = k.linear_strip_potential(receivers, *sim.newest_edges(state), sim.subrow_edges, eta=STRIP_MERGE)
     for a, b, bound in zip(merged, exact, (1e-5, 1e-4)):
         assert np.max(np.abs(a - b)) / np.max(np.abs(b)) < bound
+
+
+@pytest.mark.parametrize("backend", ["taichi", "numpy"])
+def test_merging_is_continuous_in_the_receiver(kernels, backend):
+    """The number of merged sub-rows steps up with the receiver's distance; the next merge is
+    blended in before each step, so the weights at three receivers 1e-7 apart across a threshold
+    have a second difference at round-off. A hard switch jumped there by the merge's own change
+    (about 1e-6 of the largest weight), which stalled the strongly coupled pitch iteration at
+    |d theta| = 1e-10 rad
+    (the passive s/c 4 case at St 0.7, K/rho 1, N_c 96; docs/method.md §4.2)."""
+    from tbem.unsteady import newest_panel_grading
+
+    edges = newest_panel_grading(1e-3, 16)
+    near = np.array([[0.0, 0.0, -0.5], [0.0, 0.0, 0.5]])
+    far = near + np.array([1.0, 0.0, 0.0])
+    eta = 0.1
+    k = kernels[backend]
+    # Receivers behind the TE (x < 0) at the distances of the thresholds x = eta dist / L = edges[g].
+    thresholds = edges[1:-1] / eta
+    thresholds = thresholds[(thresholds > 0.05) & (thresholds < 5.0)][:6]
+    assert thresholds.size >= 3
+    sides = np.array([1.0 - 1e-7, 1.0, 1.0 + 1e-7])
+    points = np.array([[-d * f, 0.3 * d * f, 0.1] for d in thresholds for f in sides])
+    points[:, :2] *= 1.0 / np.hypot(1.0, 0.3)  # distance d from the TE segment exactly
+    wn, wf = k.linear_strip_potential(points, near, far, edges, eta=eta)
+    for w in (wn, wf):
+        w3 = w.reshape(-1, 3)
+        second = w3[:, 2] - 2.0 * w3[:, 1] + w3[:, 0]
+        assert np.max(np.abs(second)) < 1e-10 * np.max(np.abs(w))
 
 
 def test_taichi_matches_the_numpy_twin(kernels, newest):

@@ -39,6 +39,7 @@ from tbem.kernels.elements import (
 )
 from tbem.kernels.panels import (
     BLEND,
+    MERGE_BAND,
     ROW_AREA,
     ROW_AREA_CENTROID,
     ROW_CORNERS,
@@ -365,6 +366,29 @@ def _strip_point(a: ti.template(), b: ti.template(), j, s: ti.f64) -> vec3:
     return _v(a, j) + s * (_v(b, j) - _v(a, j))
 
 
+@ti.func
+def _merged_strip(p, a, b, near: ti.template(), far: ti.template(), j, sg: ti.f64) -> ti.math.vec2:
+    """(near, far) weights of the sub-rows from the near edge to fraction sg, merged: with Phi(s) the
+    potential of the strip from 0 to s, int_0^sg s dPhi = sg Phi(sg) - int_0^sg Phi ds, the last
+    integral by two-point Gauss (exact to (sg L / dist)^4 relative); the far-edge weight is s, the near 1 - s."""
+    phi = doublet_quad_potential(p, a, b, _strip_point(near, far, j + 1, sg), _strip_point(near, far, j, sg))
+    acc = 0.0
+    for q in ti.static(range(2)):
+        sq = sg * (0.5 + (q - 0.5) / ti.sqrt(3.0))
+        acc += doublet_quad_potential(p, a, b, _strip_point(near, far, j + 1, sq), _strip_point(near, far, j, sq))
+    first = sg * phi - 0.5 * sg * acc
+    return ti.math.vec2(phi - first, first)
+
+
+@ti.func
+def _sub_row(p, near: ti.template(), far: ti.template(), j, s0: ti.f64, s1: ti.f64) -> ti.math.vec2:
+    """(near, far) weights of the constant sub-row between fractions s0 and s1 (its mid-fraction weights)."""
+    phi = doublet_quad_potential(p, _strip_point(near, far, j, s0), _strip_point(near, far, j + 1, s0),
+                                 _strip_point(near, far, j + 1, s1), _strip_point(near, far, j, s1))
+    sm = 0.5 * (s0 + s1)
+    return ti.math.vec2((1.0 - sm) * phi, sm * phi)
+
+
 @ti.kernel
 def _k_linear_strip_potential(pts: nd2, near: nd2, far: nd2, edges: nd1, eta: ti.f64, w_near: nd2, w_far: nd2):
     n_edges = edges.shape[0]
@@ -376,32 +400,32 @@ def _k_linear_strip_potential(pts: nd2, near: nd2, far: nd2, edges: nd1, eta: ti
         t = ti.min(ti.max((p - a).dot(ab) / ti.max(ab.dot(ab), 1e-300), 0.0), 1.0)
         dist = (p - (a + t * ab)).norm()
         length = 0.5 * ((_v(far, j) - a).norm() + (_v(far, j + 1) - b).norm())
-        # Sub-rows that end within eta * dist of the near edge are merged: with Phi(s) the potential of
-        # the strip from 0 to s, int_0^sg s dPhi = sg Phi(sg) - int_0^sg Phi ds, the last integral by
-        # two-point Gauss (exact to (sg L / dist)^4 relative); the far-edge weight is s, the near 1 - s.
+        # Sub-rows that end within eta * dist of the near edge are merged (_merged_strip). The number
+        # merged, g, steps up as the receiver moves away; so that the result is smooth in the receiver
+        # (the strongly coupled pitch iteration needs it: docs/method.md §4.2), the merge of g + 1 is
+        # blended in over the last MERGE_BAND of the way to its threshold, x = eta dist / L from
+        # (1 - MERGE_BAND) edges[g + 1] (or edges[g], if later) to edges[g + 1].
+        x = eta * dist / ti.max(length, 1e-300)
         g = 0
-        while g + 1 < n_edges - 1 and edges[g + 1] * length < eta * dist:
+        while g + 1 < n_edges - 1 and edges[g + 1] < x:
             g += 1
-        wn, wf = 0.0, 0.0
+        w = ti.math.vec2(0.0, 0.0)
         if g > 0:
-            sg = edges[g]
-            phi = doublet_quad_potential(p, a, b, _strip_point(near, far, j + 1, sg), _strip_point(near, far, j, sg))
-            acc = 0.0
-            for q in ti.static(range(2)):
-                sq = sg * (0.5 + (q - 0.5) / ti.sqrt(3.0))
-                acc += doublet_quad_potential(p, a, b, _strip_point(near, far, j + 1, sq), _strip_point(near, far, j, sq))
-            first = sg * phi - 0.5 * sg * acc
-            wf += first
-            wn += phi - first
+            w += _merged_strip(p, a, b, near, far, j, edges[g])
         for m in range(g, n_edges - 1):
-            s0, s1 = edges[m], edges[m + 1]
-            phi = doublet_quad_potential(p, _strip_point(near, far, j, s0), _strip_point(near, far, j + 1, s0),
-                                         _strip_point(near, far, j + 1, s1), _strip_point(near, far, j, s1))
-            sm = 0.5 * (s0 + s1)
-            wn += (1.0 - sm) * phi
-            wf += sm * phi
-        w_near[i, j] = wn
-        w_far[i, j] = wf
+            w += _sub_row(p, near, far, j, edges[m], edges[m + 1])
+        if eta > 0.0 and g + 1 < n_edges - 1:
+            start = ti.max(edges[g], (1.0 - MERGE_BAND) * edges[g + 1])
+            y = ti.min(ti.max((x - start) / (edges[g + 1] - start), 0.0), 1.0)
+            blend = y * y * (3.0 - 2.0 * y)
+            if blend > 0.0:
+                step = _merged_strip(p, a, b, near, far, j, edges[g + 1]) - _sub_row(p, near, far, j, edges[g],
+                                                                                       edges[g + 1])
+                if g > 0:
+                    step -= _merged_strip(p, a, b, near, far, j, edges[g])
+                w += blend * step
+        w_near[i, j] = w[0]
+        w_far[i, j] = w[1]
 
 
 def linear_strip_potential(points, near_nodes, far_nodes, edges, *, eta: float = 0.0):
@@ -411,7 +435,9 @@ def linear_strip_potential(points, near_nodes, far_nodes, edges, *, eta: float =
     far edge (``far_nodes[j]``, ``far_nodes[j + 1]``), evaluated as constant sub-rows between the
     fractions ``edges`` (0 at the near edge, 1 at the far edge), each at the mean of the linear
     strength over it (docs/method.md §4.2). Sub-rows that end within ``eta`` times the receiver's
-    distance from the near edge are merged into one panel with its mid-fraction weights (0: none).
+    distance from the near edge are merged into one panel, integrated in s by two-point Gauss (0:
+    none); the next sub-row's merge is blended in smoothly as the receiver approaches its threshold,
+    so that the weights are C¹ in the receiver's position.
 
     Parameters
     ----------

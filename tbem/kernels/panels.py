@@ -35,6 +35,10 @@ FAR_FIELD_FACTOR_VELOCITY = 25.0
 #: between R and (1 + BLEND) R diameters a smoothstep blends the two, so every kernel is
 #: continuous in the receiver position (both backends use this one value).
 BLEND = 0.2
+#: Width of the blend of the newest panel's next sub-row merge (linear_strip_potential), as a
+#: fraction of the way to its threshold: within it the merged sub-rows reach up to
+#: 1 / (1 - MERGE_BAND) times eta * dist.
+MERGE_BAND = 0.2
 
 # Rows of PanelSet.table (structure of arrays, one column per panel); both backends index by these.
 ROW_CORNERS = 0  # 12 rows: corner k, component c at 3 k + c

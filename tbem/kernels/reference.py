@@ -14,6 +14,7 @@ import numpy as np
 from tbem.kernels.core import NO_CORE, VortexCore
 from tbem.kernels.panels import (
     BLEND,
+    MERGE_BAND,
     ROW_AREA,
     ROW_AREA_CENTROID,
     ROW_CORNERS,
@@ -335,20 +336,32 @@ def linear_strip_potential(points, near_nodes, far_nodes, edges, *, eta: float =
             dist = np.linalg.norm(p - (a + t * ab))
             length = 0.5 * (np.linalg.norm(far[j] - a) + np.linalg.norm(far[j + 1] - b))
             point = lambda col, f: near[col] + f * (far[col] - near[col])  # noqa: E731
-            g = 0
-            while g + 1 < s.size - 1 and s[g + 1] * length < eta * dist:
-                g += 1
-            if g > 0:  # the merged sub-rows, as in the Taichi kernel (two-point Gauss in s)
-                sg = s[g]
+
+            def merged(sg):  # the sub-rows up to sg merged, as in the Taichi kernel (two-point Gauss in s)
                 phi = quad_phi(p, [a, b, point(j + 1, sg), point(j, sg)])
                 gauss = [quad_phi(p, [a, b, point(j + 1, sq), point(j, sq)])
                          for sq in (sg * (0.5 - 0.5 / np.sqrt(3.0)), sg * (0.5 + 0.5 / np.sqrt(3.0)))]
                 first = sg * phi - 0.5 * sg * sum(gauss)
-                w_far[i, j] += first
-                w_near[i, j] += phi - first
-            for m in range(g, s.size - 1):
+                return np.array([phi - first, first])
+
+            def sub_row(m):
                 phi = quad_phi(p, [point(j, s[m]), point(j + 1, s[m]), point(j + 1, s[m + 1]), point(j, s[m + 1])])
                 sm = 0.5 * (s[m] + s[m + 1])
-                w_near[i, j] += (1.0 - sm) * phi
-                w_far[i, j] += sm * phi
+                return np.array([(1.0 - sm) * phi, sm * phi])
+
+            x = eta * dist / max(length, 1e-300)
+            g = 0
+            while g + 1 < s.size - 1 and s[g + 1] < x:
+                g += 1
+            w = merged(s[g]) if g > 0 else np.zeros(2)
+            for m in range(g, s.size - 1):
+                w = w + sub_row(m)
+            if eta > 0.0 and g + 1 < s.size - 1:  # the next merge blended in (C¹ in the receiver)
+                start = max(s[g], (1.0 - MERGE_BAND) * s[g + 1])
+                y = min(max((x - start) / (s[g + 1] - start), 0.0), 1.0)
+                blend = y * y * (3.0 - 2.0 * y)
+                if blend > 0.0:
+                    w = w + blend * (merged(s[g + 1]) - sub_row(g) - (merged(s[g]) if g > 0 else 0.0))
+            w_near[i, j] += w[0]
+            w_far[i, j] += w[1]
     return w_near, w_far
