@@ -497,7 +497,9 @@ def _run_converge(args) -> int:
     if args.json:
         print(json.dumps(record))
         return EXIT_OK
-    print(f"tbem {__version__} converge: ladders of 3 by a factor {result['ratio']} ({result['direction']} the case)")
+    shifted = not args.refine and any(result["ladders"][k]["levels"][-1] > 0 for k in knobs)
+    print(f"tbem {__version__} converge: ladders of 3 by a factor {result['ratio']} ({result['direction']} the case"
+          f"{', except where noted' if shifted else ''})")
     for knob in knobs:
         ladder = result["ladders"][knob]
         levels = ", ".join(f"{n['chordwise']}x{n['spanwise']}/{n['steps_per_period']}" for n in ladder["numerics"])
