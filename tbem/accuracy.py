@@ -64,3 +64,15 @@ CHORDWISE_PASSIVE_CASE = MeasuredChange("chordwise 20 -> 40", "the passive s/c =
 ACTIVE_LAW_STEPS = 80
 ACTIVE_LAW_TIME_STEP = MeasuredChange("40 -> 80 steps a period", "the active s/c = 4, A = 7 deg case (N_c 12)",
                                       +0.0095, +0.0155)
+
+#: Steps a period across the active law's dwell at theta = 0 (at each heave extreme, where
+#: |hdot| <= U tan A) from which C_T and eta are within about 1% of converged in the time step. The
+#: dwell is asin(tan A / (pi St)) / pi of a period for a sinusoidal heave: 4.2% at A = 7 deg, St 0.3
+#: (3.3 steps at 80 a period: within 1%; 1.7 steps at 40: eta 2.8% low on the paper's APC cases), but
+#: 1.2% at A = 4 deg, St 0.6. Measured there (s/c 2, N_c 12, N_s 10, prescribed wake, 3 periods,
+#: tbem 0.2.6), C_T 0.18678 / 0.13512 / 0.10533 / 0.10265 and eta 0.13955 / 0.09219 / 0.06899 /
+#: 0.06752 at 40 / 80 / 160 / 320 steps a period, dwells of 0.5 / 0.9 / 1.9 / 3.8 steps: 80 steps is
+#: 32% / 37% above the 320-step values, 160 steps 2.6% / 2.2% (docs/method.md §12.4).
+ACTIVE_LAW_DWELL_STEPS = 3
+ACTIVE_LAW_SHORT_DWELL = MeasuredChange("80 -> 320 steps a period", "the active s/c = 2, St 0.6, A = 4 deg case "
+                                        "(N_c 12; a dwell of 1.2% of a period)", -0.2403, -0.2676)

@@ -11,8 +11,10 @@ axis, e.g. K/rho or A_max):
   from (St, x), never from (x, C_T), so a folded map cannot make wrong triangles; see
   ../shared/PLATFORM.md), labelled with their eta;
 * marks: a star at the largest efficiency (among the propulsive cases), a red cross where a case failed (at the x of the case, on the lower axis), an open
-  circle where a case is not periodic (period-to-period thrust change above 1%); a case not run
-  yet ("missing") leaves a gap.
+  circle where a case is not periodic (period-to-period thrust change above 1%), a grey triangle
+  where the case's pitch law warns that its time step is too coarse (the active law's dwell at
+  theta = 0 spanning under 3 steps: ``time_step_limited``); a case not run yet ("missing") leaves
+  a gap.
 
 PNG and SVG are written side by side, atomically.
 """
@@ -37,6 +39,41 @@ PERIODIC_TOLERANCE = 0.01
 def _key(ds, dim: str) -> str:
     coord = ds[dim] if dim in ds.coords else None
     return str(coord.attrs.get("key", dim)) if coord is not None else dim
+
+
+def time_step_limited(ds) -> np.ndarray:
+    """(St, x) grid of the points whose case carries an accuracy warning of its pitch law (the
+    active law: its dwell at theta = 0 spans under ACTIVE_LAW_DWELL_STEPS steps, so C_T and eta are
+    not converged in the time step). The cases are rebuilt from the dataset's ``base_case`` and the
+    two axes; all False where that is not possible (no base case, a point the case file refuses)."""
+    import json
+
+    from tbem.config import Case
+    from tbem.pitch_laws import PITCH_LAWS
+    from tbem.validation import InputError
+
+    st_dim, x_dim = chart_axes(ds)
+    st, x = ds[st_dim].values, ds[x_dim].values
+    out = np.zeros((st.size, x.size), dtype=bool)
+    try:
+        base = json.loads(ds.attrs["base_case"])
+    except (KeyError, TypeError, ValueError):
+        return out
+    keys = [_key(ds, st_dim), _key(ds, x_dim)]
+    if not all(k.count(".") == 1 for k in keys):
+        return out
+    for i, a in enumerate(st):
+        for j, b in enumerate(x):
+            d = json.loads(json.dumps(base))
+            for key, value in zip(keys, (a, b)):
+                section, name = key.split(".")
+                d.setdefault(section, {})[name] = value.item() if hasattr(value, "item") else value
+            try:
+                case = Case.from_dict(d)
+                out[i, j] = bool(PITCH_LAWS[case.pitch.law].warnings(case))
+            except (InputError, KeyError, TypeError, ValueError):
+                continue
+    return out
 
 
 def chart_axes(ds) -> tuple[str, str]:
@@ -157,6 +194,10 @@ def design_chart(ds, out, *, title: str | None = None, eta_levels=None, eta: str
     if aperiodic.any():
         ax.plot(X[aperiodic], ct[aperiodic], "o", mfc="none", mec="tab:orange", ms=9,
                 label=f"not periodic (> {100 * PERIODIC_TOLERANCE:g}% change)")
+    coarse = (~failed) & np.isfinite(ct) & time_step_limited(ds)
+    if coarse.any():
+        ax.plot(X[coarse], ct[coarse], "^", color="0.45", ms=6, mec="black", mew=0.4,
+                label=f"time step too coarse for the pitch law ({int(coarse.sum())})", zorder=4)
     ax.set_xlim(x.min() - 0.02 * np.ptp(x), x.max() + 0.12 * np.ptp(x))  # room for the St labels
     ax.set_xlabel(AXIS_LABELS.get(_key(ds, x_dim), _key(ds, x_dim)))
     ax.set_ylabel("C_T on the swept area s·2h0")
@@ -212,6 +253,10 @@ def chart_summary(ds, *, eta: str = "eta") -> list[str]:
     lines = [f"cases: {ct.size}: {int(ok.sum())} ok, {int((status == 'failed').sum())} failed, "
              f"{int((status == 'missing').sum())} missing; {int((ok & (periodic > PERIODIC_TOLERANCE)).sum())} "
              f"not periodic within {100 * PERIODIC_TOLERANCE:g}%"]
+    coarse = ok & time_step_limited(ds)
+    if coarse.any():
+        lines.append(f"{int(coarse.sum())} cases with a time step too coarse for their pitch law (the active law's "
+                     "dwell at theta = 0 spans under 3 steps): their C_T and eta are not converged in the time step")
     if "wall_s" in ds:
         wall = grid("wall_s").astype(float)[ok]
         if wall.size:

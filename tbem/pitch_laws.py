@@ -316,15 +316,39 @@ class ActivePitchLaw(PitchLaw):
                 "switch_width_rad": self.switch_width}
 
     @classmethod
-    def warnings(cls, case) -> list[str]:
-        from tbem.accuracy import ACTIVE_LAW_STEPS
+    def dwell_fraction(cls, case) -> float | None:
+        """Fraction of a period that the law holds theta = 0 at each heave extreme, where
+        |hdot| <= U tan A: for h = h0 sin(2 pi f t), asin(U tan A / (2 pi f h0)) / pi, which is
+        asin(tan A / (pi St)) / pi (0.5 where |hdot| never exceeds U tan A). None for a heave
+        series, whose dwells the case alone does not give."""
+        h = case.heave
+        if h.series is not None:
+            return None
+        frequency = h.frequency if h.frequency is not None else h.strouhal * case.flow.speed / (2.0 * h.amplitude)
+        ratio = case.flow.speed * math.tan(math.radians(case.pitch.a_max_deg)) / (2.0 * math.pi * frequency * h.amplitude)
+        return math.asin(min(ratio, 1.0)) / math.pi
 
-        if case.numerics.steps_per_period >= ACTIVE_LAW_STEPS:
+    @classmethod
+    def warnings(cls, case) -> list[str]:
+        from tbem.accuracy import ACTIVE_LAW_DWELL_STEPS, ACTIVE_LAW_SHORT_DWELL, ACTIVE_LAW_STEPS
+
+        steps = case.numerics.steps_per_period
+        dwell = cls.dwell_fraction(case)
+        if dwell is None:  # a heave series: the rule of the paper's case
+            if steps >= ACTIVE_LAW_STEPS:
+                return []
+            return [f"active pitch at {steps} steps a period: the law's short dwell at theta = 0 near the heave "
+                    f"extremes (4% of a period at A = 7 deg, St 0.3) is barely resolved, so C_T and eta are not yet "
+                    f"converged in the time step (measured {ACTIVE_LAW_TIME_STEP.quote()}); use >= "
+                    f"{ACTIVE_LAW_STEPS} steps a period"]
+        across = dwell * steps
+        if across >= ACTIVE_LAW_DWELL_STEPS or dwell >= 0.5:
             return []
-        return [f"active pitch at {case.numerics.steps_per_period} steps a period: the law's short dwell at "
-                f"theta = 0 near the heave extremes (4% of a period at A = 7 deg, St 0.3) is barely resolved, so "
-                f"C_T and eta are not yet converged in the time step (measured {ACTIVE_LAW_TIME_STEP.quote()}); "
-                f"use >= {ACTIVE_LAW_STEPS} steps a period"]
+        needed = 8 * math.ceil(ACTIVE_LAW_DWELL_STEPS / dwell / 8)
+        return [f"active pitch at {steps} steps a period: the law's dwell at theta = 0 near each heave extreme "
+                f"lasts {100 * dwell:.2g}% of a period here (asin(tan A / (pi St)) / pi), {across:.2g} steps, and C_T "
+                f"and eta converge in the time step only once it spans about {ACTIVE_LAW_DWELL_STEPS} (measured "
+                f"{ACTIVE_LAW_TIME_STEP.quote()}, and {ACTIVE_LAW_SHORT_DWELL.quote()}); use >= {needed} steps a period"]
 
 
 def strip_pitch_damping(density: float, speed: float, chord: float, span: float, pitch_axis: float) -> float:

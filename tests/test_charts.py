@@ -95,3 +95,40 @@ def test_cli_plot_draws_the_histories_of_a_run(tmp_path):
     assert main(["plot", str(out)]) == 0
     assert (out / "history.png").stat().st_size > 20_000
     assert main(["plot", str(tmp_path / "nowhere")]) == 2
+
+
+def test_chart_marks_the_points_whose_time_step_the_pitch_law_flags(tmp_path):
+    """An active-law chart at 80 steps a period: the points whose dwell at theta = 0 spans under 3
+    steps (low A, high St: asin(tan A / (pi St)) / pi x 80 < 3) are marked, counted in the summary,
+    and are exactly those whose case gets the law's warning; a passive chart has none."""
+    import json
+
+    from tbem.config import Case
+    from tbem.pitch_laws import ActivePitchLaw
+
+    st, a = np.array([0.2, 0.4, 0.6]), np.array([4.0, 8.0, 12.0, 20.0])
+    S, A = np.meshgrid(st, a, indexing="ij")
+    base = Case.from_dict({"pitch": {"law": "active", "a_max_deg": 7.0},
+                           "numerics": {"steps_per_period": 80}}).to_dict()
+    ds = xr.Dataset({"C_T": (("heave__strouhal", "pitch__a_max_deg"), S + 0.01 * A),
+                     "eta": (("heave__strouhal", "pitch__a_max_deg"), 0.8 - 0.5 * S),
+                     "status": (("heave__strouhal", "pitch__a_max_deg"), np.full(S.shape, "ok"))},
+                    coords={"heave__strouhal": ("heave__strouhal", st, {"key": "heave.strouhal"}),
+                            "pitch__a_max_deg": ("pitch__a_max_deg", a, {"key": "pitch.a_max_deg"})},
+                    attrs={"title": "active", "base_case": json.dumps(base)})
+    from tbem.charts import time_step_limited
+
+    flagged = time_step_limited(ds)
+    dwell = np.arcsin(np.tan(np.radians(A)) / (np.pi * S)) / np.pi
+    np.testing.assert_array_equal(flagged, dwell * 80 < 3)
+    assert flagged.any() and not flagged.all()
+    for i, j in np.ndindex(S.shape):
+        c = Case.from_dict({**base, "heave": {**base["heave"], "strouhal": float(S[i, j])},
+                            "pitch": {**base["pitch"], "a_max_deg": float(A[i, j])}})
+        assert bool(ActivePitchLaw.warnings(c)) == flagged[i, j]
+    svg = design_chart(ds, tmp_path / "active.png")[1].read_text()
+    assert f"time step too coarse for the pitch law ({int(flagged.sum())})" in svg
+    assert any(f"{int(flagged.sum())} cases with a time step too coarse" in line for line in chart_summary(ds))
+    passive = _dataset(*synthetic())
+    passive.attrs["base_case"] = json.dumps(Case.from_dict({"pitch": {"law": "passive", "stiffness_over_density": 4.0}}).to_dict())
+    assert not time_step_limited(passive).any()

@@ -162,3 +162,30 @@ def test_switch_width_is_checked():
     case = Case.from_dict({"pitch": {"law": "active", "a_max_deg": 7.0, "switch_width_deg": 2.0}})
     assert case.pitch.switch_width_deg == 2.0
     assert Case.from_dict({"pitch": {"law": "active", "a_max_deg": 7.0}}).pitch.switch_width_deg == 0.0
+
+
+@pytest.mark.parametrize("strouhal, a_max_deg", [(0.3, 7.0), (0.6, 4.0), (0.2, 20.0)])
+def test_active_dwell_fraction_is_the_time_the_law_holds_theta_zero(strouhal, a_max_deg):
+    """dwell_fraction(case) = asin(tan A / (pi St)) / pi is the fraction of a period, at each heave
+    extreme, that the law itself gives theta = 0 (sampled over a period); the accuracy warning asks
+    for the dwell to span ACTIVE_LAW_DWELL_STEPS steps, and a heave series keeps the fixed floor."""
+    from tbem.accuracy import ACTIVE_LAW_DWELL_STEPS, ACTIVE_LAW_STEPS
+
+    case = Case.from_dict({"heave": {"amplitude": 1.0, "strouhal": strouhal},
+                           "pitch": {"law": "active", "a_max_deg": a_max_deg}})
+    dwell = ActivePitchLaw.dwell_fraction(case)
+    law = PITCH_LAWS["active"].from_case(case, SinusoidalHeave(1.0, case.frequency))
+    t = (np.arange(200_000) + 0.5) / 200_000 / case.frequency
+    held = np.mean([law.at(x).theta == 0.0 for x in t]) / 2.0  # two extremes a period
+    assert held == pytest.approx(dwell, abs=2e-5)
+    resolved = int(np.ceil(ACTIVE_LAW_DWELL_STEPS / dwell))
+    for steps, warned in ((resolved - 1, True), (resolved + 1, False)):
+        c = Case.from_dict({**case.to_dict(), "numerics": {"steps_per_period": steps}})
+        text = ActivePitchLaw.warnings(c)
+        assert bool(text) == warned
+        if warned:
+            assert f"{100 * dwell:.2g}% of a period" in text[0] and "steps a period" in text[0]
+    series = Case.from_dict({**case.to_dict(), "heave": {"series": "h.csv", "period": 6.0, "amplitude": 1.0},
+                             "numerics": {"steps_per_period": 40}})
+    assert ActivePitchLaw.dwell_fraction(series) is None
+    assert ActivePitchLaw.warnings(series) and f">= {ACTIVE_LAW_STEPS}" in ActivePitchLaw.warnings(series)[0]
