@@ -516,6 +516,9 @@ def _run_converge(args) -> int:
             else:
                 tail = f"order {e['order']:.2f}, extrapolated {e['extrapolated']:.5g}"
             print(f"    {f:<4} {values}   {tail}; error {e['error']:.2g} ({100 * e['relative_error']:.2f}%)")
+        for w in ladder["finest_warnings"]:
+            if w.startswith("active pitch at"):  # the finest level itself is under-resolved in time
+                print(f"    note: the finest level is under-resolved itself, so no ladder from it converges: {w}")
         for flag in ladder["under_resolved"]:
             n = ladder["numerics"][flag["level"]]
             print(f"    note: level {flag['level'] + 1} ({n['chordwise']}x{n['spanwise']}/{n['steps_per_period']}) is "

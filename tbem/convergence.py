@@ -168,6 +168,7 @@ def converge(case, *, knobs=KNOBS, refine: bool = False, run=None, progress=None
             "seconds": [s.get("seconds_steps", 0.0) + s.get("seconds_setup", 0.0) for s in summaries],
             "figures": {f: richardson([s[f] for s in summaries]).to_dict() for f in FIGURES},
             "under_resolved": under_resolved(summaries),
+            "finest_warnings": list(summaries[-1].get("warnings", [])),
         }
     out["figures"] = {}
     for f in FIGURES:
