@@ -234,6 +234,10 @@ class NumericsConfig:
     core_model: str | None = None  # None: "vatistas" (kept out of to_dict, so case hashes stay)
     near_wake_length: float | None = None  # None: 0, the whole sheet rolls up (Case.near_wake_length)
     free_wake_length: float | None = None  # None: unlimited, every row rolls up (Case.free_wake_length)
+    # A directive, not a parameter: raise steps_per_period so that the pitch law's short features
+    # (the active law's dwell at theta = 0) span this many steps; the Case resolves it and keeps the
+    # steps it resolved to (so a point that needs no more steps keeps its hash).
+    dwell_steps: int | None = None
 
     def __post_init__(self):
         require_int("numerics.chordwise", self.chordwise, minimum=4)
@@ -261,6 +265,8 @@ class NumericsConfig:
             require_real("numerics.near_wake_length", self.near_wake_length, minimum=0.0, unit="m")
         if self.free_wake_length is not None:
             require_positive("numerics.free_wake_length", self.free_wake_length, unit="m")
+        if self.dwell_steps is not None:
+            require_int("numerics.dwell_steps", self.dwell_steps, minimum=1, maximum=64)
 
 
 @dataclass(frozen=True)
@@ -274,7 +280,13 @@ class Case:
     numerics: NumericsConfig = field(default_factory=NumericsConfig)
 
     def __post_init__(self):
-        PITCH_LAWS[self.pitch.law].validate_case(self)
+        law = PITCH_LAWS[self.pitch.law]
+        if self.numerics.dwell_steps is not None:  # resolve the directive (NumericsConfig.dwell_steps)
+            needed = law.steps_for_dwell(self, self.numerics.dwell_steps)
+            steps = max(self.numerics.steps_per_period, needed or 0)
+            object.__setattr__(self, "numerics", dataclasses.replace(self.numerics, dwell_steps=None,
+                                                                     steps_per_period=steps))
+        law.validate_case(self)
 
     @property
     def frequency(self) -> float:

@@ -99,6 +99,12 @@ class PitchLaw:
         """Checks that need the whole case (e.g. a shell thinner than the section)."""
 
     @classmethod
+    def steps_for_dwell(cls, case, steps: int) -> int | None:
+        """Steps a period that give the law's shortest feature ``steps`` steps
+        (``numerics.dwell_steps``); None: the law has none."""
+        return None
+
+    @classmethod
     def from_case(cls, case, heave) -> "PitchLaw":  # pragma: no cover - abstract
         raise NotImplementedError
 
@@ -329,6 +335,15 @@ class ActivePitchLaw(PitchLaw):
         return math.asin(min(ratio, 1.0)) / math.pi
 
     @classmethod
+    def steps_for_dwell(cls, case, steps: int) -> int | None:
+        """The steps a period, a multiple of 8, across whose dwell at theta = 0 (:meth:`dwell_fraction`)
+        fall ``steps`` steps; None for a heave series or a law that never leaves the dwell."""
+        dwell = cls.dwell_fraction(case)
+        if dwell is None or dwell >= 0.5 or dwell <= 0.0:
+            return None
+        return 8 * math.ceil(steps / dwell / 8)
+
+    @classmethod
     def warnings(cls, case) -> list[str]:
         from tbem.accuracy import ACTIVE_LAW_DWELL_STEPS, ACTIVE_LAW_SHORT_DWELL, ACTIVE_LAW_STEPS
 
@@ -344,11 +359,12 @@ class ActivePitchLaw(PitchLaw):
         across = dwell * steps
         if across >= ACTIVE_LAW_DWELL_STEPS or dwell >= 0.5:
             return []
-        needed = 8 * math.ceil(ACTIVE_LAW_DWELL_STEPS / dwell / 8)
+        needed = cls.steps_for_dwell(case, ACTIVE_LAW_DWELL_STEPS)
         return [f"active pitch at {steps} steps a period: the law's dwell at theta = 0 near each heave extreme "
                 f"lasts {100 * dwell:.2g}% of a period here (asin(tan A / (pi St)) / pi), {across:.2g} steps, and C_T "
                 f"and eta converge in the time step only once it spans about {ACTIVE_LAW_DWELL_STEPS} (measured "
-                f"{ACTIVE_LAW_TIME_STEP.quote()}, and {ACTIVE_LAW_SHORT_DWELL.quote()}); use >= {needed} steps a period"]
+                f"{ACTIVE_LAW_TIME_STEP.quote()}, and {ACTIVE_LAW_SHORT_DWELL.quote()}); use >= {needed} steps a period "
+                f"(or numerics.dwell_steps = {ACTIVE_LAW_DWELL_STEPS})"]
 
 
 def strip_pitch_damping(density: float, speed: float, chord: float, span: float, pitch_axis: float) -> float:

@@ -90,3 +90,25 @@ def test_paper_cases_load():
     for name, case in cases.items():  # the active law needs 80 steps a period (docs/method.md §12.4)
         assert case.numerics.steps_per_period == (80 if name.startswith("apc") else 40)
         assert case.free_wake_length == pytest.approx(case.flow.speed / case.frequency, rel=1e-3)  # one period
+
+
+def test_dwell_steps_raises_the_steps_where_the_active_laws_dwell_needs_them():
+    """numerics.dwell_steps is a directive: the case resolves it to the steps a period that give the
+    active law's dwell at theta = 0 that many steps (a multiple of 8, never fewer than given), and
+    keeps only the steps, so a point that needs no more keeps its hash; other laws ignore it."""
+    from tbem.pitch_laws import ActivePitchLaw
+
+    def case(st, a, steps=80, dwell=3):
+        return Case.from_dict({"heave": {"strouhal": st}, "pitch": {"law": "active", "a_max_deg": a},
+                               "numerics": {"steps_per_period": steps, "dwell_steps": dwell}})
+
+    slow, fast = case(0.3, 7.0), case(0.6, 4.0)
+    assert slow.numerics.steps_per_period == 80 and slow == case(0.3, 7.0, dwell=None)
+    assert fast.numerics.steps_per_period == 256 and fast.numerics.dwell_steps is None
+    assert ActivePitchLaw.dwell_fraction(fast) * 256 >= 3 > ActivePitchLaw.dwell_fraction(fast) * 248
+    assert ActivePitchLaw.warnings(fast) == [] and ActivePitchLaw.warnings(case(0.6, 4.0, dwell=None))
+    assert "dwell_steps" not in fast.to_dict()["numerics"] and Case.from_dict(fast.to_dict()) == fast
+    assert case(0.6, 4.0, steps=400).numerics.steps_per_period == 400
+    assert Case.from_dict({"numerics": {"dwell_steps": 3}}).numerics.steps_per_period == 80  # harmonic: no dwell
+    with pytest.raises(InputError, match="numerics.dwell_steps"):
+        case(0.3, 7.0, dwell=0)

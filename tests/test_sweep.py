@@ -481,3 +481,20 @@ def test_a_case_that_kills_its_worker_alone_is_recorded_failed_and_the_others_fi
     record, reason = results["crash"]
     assert reason is None and record["status"] == "failed" and "died 2 times" in record["error"]
     assert json.loads((tmp_path / "cases" / "crash.json").read_text())["status"] == "failed"
+
+
+def test_a_sweep_with_dwell_steps_gives_each_active_point_its_own_steps(tmp_path):
+    """[base.numerics] dwell_steps = 3 over St x A: the points whose dwell needs more than the base
+    80 steps a period get them (256 at St 0.6, A 4 deg); the others keep the base steps and the
+    hash they have without the directive, so an earlier sweep's records are reused."""
+    head = ('title = "dwell"\n[base.pitch]\nlaw = "active"\na_max_deg = 7.0\n'
+            "[base.numerics]\nchordwise = 6\nspanwise = 4\nsteps_per_period = 80\nperiods = 1\n")
+    axes = "[axes]\nheave.strouhal = [0.3, 0.6]\n\"pitch.a_max_deg\" = [4.0, 20.0]\n"
+    with_rule, without = tmp_path / "with.toml", tmp_path / "without.toml"
+    with_rule.write_text(head + "dwell_steps = 3\n" + axes)
+    without.write_text(head + axes)
+    a, b = load_sweep(with_rule), load_sweep(without)
+    steps = {tuple(p.values.values()): p.case.numerics.steps_per_period for p in a.points}
+    assert steps == {(0.3, 4.0): 128, (0.3, 20.0): 80, (0.6, 4.0): 256, (0.6, 20.0): 80}
+    for p, q in zip(a.points, b.points):
+        assert (p.hash == q.hash) == (p.case.numerics.steps_per_period == 80)
