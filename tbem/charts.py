@@ -12,9 +12,9 @@ axis, e.g. K/rho or A_max):
   ../shared/PLATFORM.md), labelled with their eta;
 * marks: a star at the largest efficiency (among the propulsive cases), a red cross where a case failed (at the x of the case, on the lower axis), an open
   circle where a case is not periodic (period-to-period thrust change above 1%), a grey triangle
-  where the case's pitch law warns that its time step is too coarse (the active law's dwell at
-  theta = 0 spanning under 3 steps: ``time_step_limited``); a case not run yet ("missing") leaves
-  a gap.
+  where the caller flags the case's time step as too coarse for its pitch law (``coarse``: the
+  CLI passes :func:`tbem.sweep.dataset.time_step_limited`, the active law's dwell at theta = 0
+  spanning under 3 steps); a case not run yet ("missing") leaves a gap.
 
 PNG and SVG are written side by side, atomically.
 """
@@ -41,38 +41,13 @@ def _key(ds, dim: str) -> str:
     return str(coord.attrs.get("key", dim)) if coord is not None else dim
 
 
-def time_step_limited(ds) -> np.ndarray:
-    """(St, x) grid of the points whose case carries an accuracy warning of its pitch law (the
-    active law: its dwell at theta = 0 spans under ACTIVE_LAW_DWELL_STEPS steps, so C_T and eta are
-    not converged in the time step). The cases are rebuilt from the dataset's ``base_case`` and the
-    two axes; all False where that is not possible (no base case, a point the case file refuses)."""
-    import json
-
-    from tbem.config import Case
-    from tbem.pitch_laws import PITCH_LAWS
-    from tbem.validation import InputError
-
-    st_dim, x_dim = chart_axes(ds)
-    st, x = ds[st_dim].values, ds[x_dim].values
-    out = np.zeros((st.size, x.size), dtype=bool)
-    try:
-        base = json.loads(ds.attrs["base_case"])
-    except (KeyError, TypeError, ValueError):
-        return out
-    keys = [_key(ds, st_dim), _key(ds, x_dim)]
-    if not all(k.count(".") == 1 for k in keys):
-        return out
-    for i, a in enumerate(st):
-        for j, b in enumerate(x):
-            d = json.loads(json.dumps(base))
-            for key, value in zip(keys, (a, b)):
-                section, name = key.split(".")
-                d.setdefault(section, {})[name] = value.item() if hasattr(value, "item") else value
-            try:
-                case = Case.from_dict(d)
-                out[i, j] = bool(PITCH_LAWS[case.pitch.law].warnings(case))
-            except (InputError, KeyError, TypeError, ValueError):
-                continue
+def _mask(coarse, shape) -> np.ndarray:
+    """``coarse`` as a boolean (St, x) array; all False when None."""
+    if coarse is None:
+        return np.zeros(shape, dtype=bool)
+    out = np.asarray(coarse, dtype=bool)
+    if out.shape != shape:
+        raise ValueError(f"coarse has shape {out.shape}, the chart's points {shape}")
     return out
 
 
@@ -131,7 +106,8 @@ def iso_eta_lines(st, x, ct, eta, levels=None) -> list[tuple[float, np.ndarray]]
         plt.close(fig)
 
 
-def design_chart(ds, out, *, title: str | None = None, eta_levels=None, eta: str = "eta") -> list[Path]:
+def design_chart(ds, out, *, title: str | None = None, eta_levels=None, eta: str = "eta",
+                 coarse=None) -> list[Path]:
     """Draw the chart of a results Dataset to ``out`` (.png) and the same name .svg.
 
     Parameters
@@ -147,6 +123,8 @@ def design_chart(ds, out, *, title: str | None = None, eta_levels=None, eta: str
     eta : {"eta", "eta_hydro", "eta_heave"}
         Which efficiency the thin lines show: the summary's (on the power the pitch law declares),
         on the hydrodynamic input power, or on the heave power alone.
+    coarse : array_like of bool, shape (St, x), optional
+        The points whose time step is too coarse for their pitch law, marked with a triangle.
     """
     import matplotlib
 
@@ -194,7 +172,7 @@ def design_chart(ds, out, *, title: str | None = None, eta_levels=None, eta: str
     if aperiodic.any():
         ax.plot(X[aperiodic], ct[aperiodic], "o", mfc="none", mec="tab:orange", ms=9,
                 label=f"not periodic (> {100 * PERIODIC_TOLERANCE:g}% change)")
-    coarse = (~failed) & np.isfinite(ct) & time_step_limited(ds)
+    coarse = (~failed) & np.isfinite(ct) & _mask(coarse, ct.shape)
     if coarse.any():
         ax.plot(X[coarse], ct[coarse], "^", color="0.45", ms=6, mec="black", mew=0.4,
                 label=f"time step too coarse for the pitch law ({int(coarse.sum())})", zorder=4)
@@ -227,7 +205,7 @@ def best_point(ct, eta, status):
     return np.unravel_index(np.argmax(np.where(valid, eta, -np.inf)), eta.shape)
 
 
-def chart_summary(ds, *, eta: str = "eta") -> list[str]:
+def chart_summary(ds, *, eta: str = "eta", coarse=None) -> list[str]:
     """What a chart shows, in lines of text: the case counts, the wall time, the best efficiency
     (both definitions, where the law has two) and the C_T range at each Strouhal number.
 
@@ -237,6 +215,8 @@ def chart_summary(ds, *, eta: str = "eta") -> list[str]:
         Sweep results with C_T, eta, status (and periodicity_error, wall_s) over (St, x).
     eta : {"eta", "eta_hydro", "eta_heave"}
         The efficiency whose maximum is located first.
+    coarse : array_like of bool, shape (St, x), optional
+        The points whose time step is too coarse for their pitch law (counted).
     """
     st_dim, x_dim = chart_axes(ds)
     key = _key(ds, x_dim)
@@ -253,7 +233,7 @@ def chart_summary(ds, *, eta: str = "eta") -> list[str]:
     lines = [f"cases: {ct.size}: {int(ok.sum())} ok, {int((status == 'failed').sum())} failed, "
              f"{int((status == 'missing').sum())} missing; {int((ok & (periodic > PERIODIC_TOLERANCE)).sum())} "
              f"not periodic within {100 * PERIODIC_TOLERANCE:g}%"]
-    coarse = ok & time_step_limited(ds)
+    coarse = ok & _mask(coarse, ct.shape)
     if coarse.any():
         lines.append(f"{int(coarse.sum())} cases with a time step too coarse for their pitch law (the active law's "
                      "dwell at theta = 0 spans under 3 steps): their C_T and eta are not converged in the time step")

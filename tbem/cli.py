@@ -623,6 +623,7 @@ def _sweep_chart(results: Path):
     import xarray as xr
 
     from tbem.charts import chart_axes, chart_summary, design_chart
+    from tbem.sweep.dataset import time_step_limited
 
     if not results.is_file():
         return None
@@ -632,7 +633,8 @@ def _sweep_chart(results: Path):
         return None
     try:
         chart_axes(ds)
-        return design_chart(ds, results.with_suffix(".png")), chart_summary(ds)
+        coarse = time_step_limited(ds)
+        return design_chart(ds, results.with_suffix(".png"), coarse=coarse), chart_summary(ds, coarse=coarse)
     except ValueError:  # axes that make no chart (not St and one numeric axis): the results stand alone
         return None
 
@@ -657,6 +659,7 @@ def _run_chart(args) -> int:
     import xarray as xr
 
     from tbem.charts import chart_summary, design_chart
+    from tbem.sweep.dataset import time_step_limited
 
     if not args.results.is_file():
         raise InputError(f"RESULTS = {str(args.results)!r} is not a file: give the results.nc of a tbem sweep")
@@ -668,11 +671,13 @@ def _run_chart(args) -> int:
     if "C_T" not in ds or "eta" not in ds:
         raise InputError(f"RESULTS = {str(args.results)!r} has no C_T and eta: not the results.nc of a tbem sweep")
     try:
-        paths = design_chart(ds, args.out or args.results.with_suffix(".png"), title=args.title, eta=args.eta)
+        coarse = time_step_limited(ds)
+        paths = design_chart(ds, args.out or args.results.with_suffix(".png"), title=args.title, eta=args.eta,
+                             coarse=coarse)
     except ValueError as exc:
         raise InputError(f"RESULTS = {str(args.results)!r}: {exc}") from None
     print(f"wrote {paths[0]} and {paths[1]}")
-    for line in chart_summary(ds, eta=args.eta):
+    for line in chart_summary(ds, eta=args.eta, coarse=coarse):
         print(f"  {line}")
     return EXIT_OK
 

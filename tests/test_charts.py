@@ -116,7 +116,7 @@ def test_chart_marks_the_points_whose_time_step_the_pitch_law_flags(tmp_path):
                     coords={"heave__strouhal": ("heave__strouhal", st, {"key": "heave.strouhal"}),
                             "pitch__a_max_deg": ("pitch__a_max_deg", a, {"key": "pitch.a_max_deg"})},
                     attrs={"title": "active", "base_case": json.dumps(base)})
-    from tbem.charts import time_step_limited
+    from tbem.sweep.dataset import time_step_limited
 
     flagged = time_step_limited(ds)
     dwell = np.arcsin(np.tan(np.radians(A)) / (np.pi * S)) / np.pi
@@ -126,9 +126,11 @@ def test_chart_marks_the_points_whose_time_step_the_pitch_law_flags(tmp_path):
         c = Case.from_dict({**base, "heave": {**base["heave"], "strouhal": float(S[i, j])},
                             "pitch": {**base["pitch"], "a_max_deg": float(A[i, j])}})
         assert bool(ActivePitchLaw.warnings(c)) == flagged[i, j]
-    svg = design_chart(ds, tmp_path / "active.png")[1].read_text()
+    svg = design_chart(ds, tmp_path / "active.png", coarse=flagged)[1].read_text()
     assert f"time step too coarse for the pitch law ({int(flagged.sum())})" in svg
-    assert any(f"{int(flagged.sum())} cases with a time step too coarse" in line for line in chart_summary(ds))
+    assert any(f"{int(flagged.sum())} cases with a time step too coarse" in line
+               for line in chart_summary(ds, coarse=flagged))
+    assert not any("too coarse" in line for line in chart_summary(ds))  # nothing marked unless asked
     passive = _dataset(*synthetic())
     passive.attrs["base_case"] = json.dumps(Case.from_dict({"pitch": {"law": "passive", "stiffness_over_density": 4.0}}).to_dict())
     assert not time_step_limited(passive).any()

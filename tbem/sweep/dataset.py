@@ -139,3 +139,37 @@ def write_results(sweep, out, path=None):
     with atomic_path(path) as tmp:
         ds.to_netcdf(tmp, engine="h5netcdf")
     return path
+
+
+def time_step_limited(ds) -> np.ndarray:
+    """(St, x) grid of the chart points whose case carries an accuracy warning of its pitch law (the
+    active law: its dwell at theta = 0 spans under ACTIVE_LAW_DWELL_STEPS steps, so C_T and eta are
+    not converged in the time step). The cases are rebuilt from the dataset's ``base_case`` and the
+    two axes; all False where that is not possible (no base case, a point the case file refuses)."""
+    from tbem.charts import _key, chart_axes
+    from tbem.config import Case
+    from tbem.pitch_laws import PITCH_LAWS
+    from tbem.validation import InputError
+
+    st_dim, x_dim = chart_axes(ds)
+    st, x = ds[st_dim].values, ds[x_dim].values
+    out = np.zeros((st.size, x.size), dtype=bool)
+    try:
+        base = json.loads(ds.attrs["base_case"])
+    except (KeyError, TypeError, ValueError):
+        return out
+    keys = [_key(ds, st_dim), _key(ds, x_dim)]
+    if not all(k.count(".") == 1 for k in keys):
+        return out
+    for i, a in enumerate(st):
+        for j, b in enumerate(x):
+            d = json.loads(json.dumps(base))
+            for key, value in zip(keys, (a, b)):
+                section, name = key.split(".")
+                d.setdefault(section, {})[name] = value.item() if hasattr(value, "item") else value
+            try:
+                case = Case.from_dict(d)
+                out[i, j] = bool(PITCH_LAWS[case.pitch.law].warnings(case))
+            except (InputError, KeyError, TypeError, ValueError):
+                continue
+    return out
