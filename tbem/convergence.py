@@ -18,8 +18,8 @@ the ladder *coarsens* the case as given (the case is the finest level, the other
 any case; ``refine=True`` refines it instead.
 
 One exception: where the case's pitch law names a time-step floor (its ``warnings`` for a level
-that the case itself does not raise: the active law below 80 steps a period, whose dwell at
-theta = 0 lasts under two steps at 40), the time ladder starts at the floor instead of below it and
+that the case itself does not raise: the active law where its dwell at theta = 0 spans under 3
+steps, below 80 steps a period on the paper's case), the time ladder starts at the floor instead of below it and
 refines from there (an active case at 80 steps: 80 / 160 / 320, about 7x the case's time instead of
 0.75x). Coarsened below the floor, that ladder measured the dwell's resolution, not the case's error:
 on the paper's APC s/c 4 case eta changes by +1.9% from 40 to 80 steps and by +0.06% from 160 to 320

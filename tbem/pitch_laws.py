@@ -330,8 +330,8 @@ class ActivePitchLaw(PitchLaw):
         h = case.heave
         if h.series is not None:
             return None
-        frequency = h.frequency if h.frequency is not None else h.strouhal * case.flow.speed / (2.0 * h.amplitude)
-        ratio = case.flow.speed * math.tan(math.radians(case.pitch.a_max_deg)) / (2.0 * math.pi * frequency * h.amplitude)
+        ratio = (case.flow.speed * math.tan(math.radians(case.pitch.a_max_deg))
+                 / (2.0 * math.pi * h.frequency_for(case.flow.speed) * h.amplitude))
         return math.asin(min(ratio, 1.0)) / math.pi
 
     @classmethod
