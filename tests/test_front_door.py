@@ -274,13 +274,21 @@ def test_steady_refuses_an_old_output_folder_unless_overwrite(tmp_path, capsys):
 
 # 10 -----------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("text", ["", "# nothing but a comment\n\n"])
-def test_empty_case_file_is_noted(text, tmp_path, capsys, monkeypatch):
+def test_empty_case_file_is_noted(text, tmp_path, capsys):
     case = tmp_path / "empty.toml"
     case.write_text(text)
     note = f"tbem: note: case file {case} is empty: running the built-in default case"
     assert main(["check", str(case)]) == 0
     captured = capsys.readouterr()
     assert note in captured.err and "chordwise = 192" in captured.out
+
+
+def test_empty_case_file_runs_the_default_case(tmp_path, capsys, monkeypatch):
+    """``tbem run`` on an empty file builds the default case (its setup alone is about 18 s on 2
+    cores, so one of the two empty forms above is run, not both)."""
+    case = tmp_path / "empty.toml"
+    case.write_text("")
+    note = f"tbem: note: case file {case} is empty: running the built-in default case"
     _interrupt_at(monkeypatch, 0)  # the default case, stopped before its first step
     assert main(["run", str(case), "--out", str(tmp_path / "o"), "--quiet"]) == 130
     captured = capsys.readouterr()

@@ -253,17 +253,23 @@ def test_treecode_error_on_a_rolled_up_sheet_of_12000_panels(kernels):
     assert np.max(np.abs(phi - phie)) / np.max(np.abs(phie)) < 5e-4
 
 
-def test_loads_with_the_treecode_match_the_direct_sum(kernels):
-    """C_T and eta of a free-wake run (default kinematics, N_c 12, N_s 16, 40 steps x 3 periods)
-    with every wake evaluation on the treecode against the direct sum: the issue's bar is 0.05%;
-    measured -0.004% / +0.006% (docs/method.md §5.7)."""
+@pytest.mark.parametrize("spanwise, periods", [
+    (12, 2),  # the default suite's form: about 40 s instead of 105 s (the direct sum's run is the long one)
+    pytest.param(16, 3, marks=pytest.mark.slow),
+])
+def test_loads_with_the_treecode_match_the_direct_sum(kernels, spanwise, periods):
+    """C_T and eta of a free-wake run (default kinematics, N_c 12, 40 steps a period) with every
+    wake evaluation on the treecode against the direct sum: the issue's bar is 0.05%; measured
+    -0.004% / +0.006% at N_s 16 over 3 periods (docs/method.md §5.7), +0.008% / +0.004% at N_s 12
+    over 2."""
     from tbem.config import Case, NumericsConfig
     from tbem.results import summary
     from tbem.unsteady import Simulation
 
     out = {}
     for mode in ("off", "on"):
-        sim = Simulation(Case(numerics=NumericsConfig(chordwise=12, spanwise=16, fast_wake=mode)))
+        sim = Simulation(Case(numerics=NumericsConfig(chordwise=12, spanwise=spanwise, periods=periods,
+                                                      fast_wake=mode)))
         sim.run()
         out[mode] = summary(sim)
     assert out["on"]["wake_evaluations"] == {"tree": None} and out["off"]["wake_evaluations"] == {"direct": None}
