@@ -7,7 +7,10 @@ by the translation theorem, children before parents. The climb runs serially in 
 pre-order (a node's children follow it in pre-order; every inner node has two, the first right
 after it and the second at the first one's skip pointer): it is a few operations per node, while
 the NumPy climb is a Python loop over levels with many small array operations, the larger part of
-a step's overhead on small meshes.
+a step's overhead on small meshes. The loops over the three components are run-time loops, not
+unrolled ones: Taichi's front end parses each unrolled copy in every process (with Taichi's full
+source hints, TBEM_TAICHI_SOURCE_HINTS=1, the unrolled dipole kernel took 0.8 s of it, the loops
+0.1 s; with tbem's short source positions, the default, both are a few hundredths).
 """
 
 import numpy as np
@@ -49,12 +52,12 @@ def _k_dipole_moments(mu: nd1, area: nd2, normal: nd2, perm: ni1, nodes: ni2, ge
                 mom[r, k] = 0.0
             for q in range(nodes[0, k], nodes[1, k]):
                 j = perm[q]
-                for a in ti.static(range(3)):
+                for a in range(3):
                     m = mu[j] * area[j, a]
                     mom[a, k] += m
-                    for b in ti.static(range(3)):
+                    for b in range(3):
                         mom[3 + 3 * a + b, k] += m * delta[q, b]
-                        for c in ti.static(range(3)):
+                        for c in range(3):
                             mom[12 + 9 * a + 3 * b + c, k] += (m * delta[q, b] * delta[q, c]
                                                                + mu[j] * normal[j, a] * J[q, b, c])
     ti.loop_config(serialize=True)
@@ -66,18 +69,18 @@ def _k_dipole_moments(mu: nd1, area: nd2, normal: nd2, perm: ni1, nodes: ni2, ge
             for side in ti.static(range(2)):
                 ch = _child(nodes, k, side)
                 t = _offset(geo, ch, k)
-                for a in ti.static(range(3)):
+                for a in range(3):
                     M = mom[a, ch]
                     mom[a, k] += M
-                    for b in ti.static(range(3)):
+                    for b in range(3):
                         mom[3 + 3 * a + b, k] += mom[3 + 3 * a + b, ch] + M * t[b]
-                        for c in ti.static(range(3)):
+                        for c in range(3):
                             mom[12 + 9 * a + 3 * b + c, k] += (mom[12 + 9 * a + 3 * b + c, ch]
                                                                + mom[3 + 3 * a + b, ch] * t[c]
                                                                + mom[3 + 3 * a + c, ch] * t[b]
                                                                + M * t[b] * t[c])
     for k in range(n_nodes):
-        for a in ti.static(range(3)):
+        for a in range(3):
             mom[39 + a, k] = mom[12 + 0 + 0 + a, k] + mom[12 + 9 + 3 + a, k] + mom[12 + 18 + 6 + a, k]  # S_kka
             mom[42 + a, k] = mom[12 + 9 * a + 0, k] + mom[12 + 9 * a + 4, k] + mom[12 + 9 * a + 8, k]  # S_all
 
@@ -94,9 +97,9 @@ def _k_charge_moments(sigma: nd1, area: nd1, perm: ni1, nodes: ni2, geo: nd2, de
                 j = perm[q]
                 s = sigma[j] * area[j]
                 mom[0, k] += s
-                for a in ti.static(range(3)):
+                for a in range(3):
                     mom[1 + a, k] += s * delta[q, a]
-                    for b in ti.static(range(3)):
+                    for b in range(3):
                         mom[4 + 3 * a + b, k] += s * delta[q, a] * delta[q, b] + sigma[j] * J[q, a, b]
     ti.loop_config(serialize=True)
     for i in range(n_nodes):
@@ -109,9 +112,9 @@ def _k_charge_moments(sigma: nd1, area: nd1, perm: ni1, nodes: ni2, geo: nd2, de
                 t = _offset(geo, ch, k)
                 qq = mom[0, ch]
                 mom[0, k] += qq
-                for a in ti.static(range(3)):
+                for a in range(3):
                     mom[1 + a, k] += mom[1 + a, ch] + qq * t[a]
-                    for b in ti.static(range(3)):
+                    for b in range(3):
                         mom[4 + 3 * a + b, k] += (mom[4 + 3 * a + b, ch] + mom[1 + a, ch] * t[b]
                                                   + t[a] * mom[1 + b, ch] + qq * t[a] * t[b])
     for k in range(n_nodes):

@@ -163,9 +163,11 @@ def _k_tree(pts: nd2, t: nd2, strength: nd1, perm: ni1, nodes: ni2, geo: nd2, mo
                     segments = False
                     if ti.static(kind == DOUBLET_VELOCITY):
                         segments = near[0, k] == 1
-                    if segments:
-                        part = _leaf_segments_velocity(p, near, lpos, ledges, lgamma, k, rc, model, expo)
-                    else:
+                        # Inside the static branch: the other kinds' kernels do not carry (and
+                        # Taichi's front end does not parse) the segment sum.
+                        if segments:
+                            part = _leaf_segments_velocity(p, near, lpos, ledges, lgamma, k, rc, model, expo)
+                    if not segments:
                         for q in range(nodes[0, k], nodes[1, k]):
                             j = perm[q]
                             part += strength[j] * _panel(p, t, j, kind, rc, model, expo)
