@@ -81,6 +81,7 @@ def main(argv=None):
     parser.add_argument("--child", default=None, help=argparse.SUPPRESS)  # one tbem run, JSON on stdout
     args = parser.parse_args(argv)
     if args.child:
+        t0 = time.perf_counter()
         from tbem.kernels import init
 
         init(threads=args.threads)
@@ -88,13 +89,19 @@ def main(argv=None):
         from tbem.config import Case, NumericsConfig
         from tbem.unsteady import Simulation
 
+        t1 = time.perf_counter()
         # Load every kernel the run uses (from the offline cache, or compile it) before the timing,
         # the treecode's and the direct sums' ("auto" takes the direct sums for the first, small
-        # calls); the process time still counts it.
+        # calls); the process time still counts it. Most of it is Taichi's front end, which turns
+        # each kernel's Python into IR in every process, even when the compiled kernel comes from
+        # the offline cache.
         for fast_wake in ("on", "off"):
             Simulation(Case(numerics=NumericsConfig(chordwise=4, spanwise=4, steps_per_period=8, periods=1,
                                                     fast_wake=fast_wake))).run()
-        print(json.dumps(run_tbem(nc, ns)))
+        t2 = time.perf_counter()
+        result = run_tbem(nc, ns)
+        result["startup_s"] = {"imports_and_init": round(t1 - t0, 3), "kernel_loading": round(t2 - t1, 3)}
+        print(json.dumps(result))
         return 0
     run_tbem_process(4, 4, args.threads)  # fill the offline kernel cache outside the timings
     for mesh in args.meshes:
@@ -110,6 +117,11 @@ def main(argv=None):
                   f"{a['s_per_step_last_period']:.4f} s/step (last period), run {a['total_s']:.2f} s, process "
                   f"{a['process_s']:.2f} s, peak RSS {a['peak_rss_mib']:.0f} MiB, C_T = {a['C_T']:.4f}, eta = {a['eta']:.4f}")
         print(f"    phases [s]: {runs[-1]['phase_s']}; s/step by period: {runs[-1]['s_per_step_by_period']}")
+        for a in runs:
+            st = a["startup_s"]
+            print(f"    start-up [s]: imports + ti.init {st['imports_and_init']:.2f}, kernel loading (front end + "
+                  f"offline cache, two 4 x 4 warm-up runs) {st['kernel_loading']:.2f}; the rest of the process "
+                  f"{a['process_s'] - a['total_s'] - st['imports_and_init'] - st['kernel_loading']:.2f}")
         if peers:
             key = "step_last_cycle_mean_s"  # the peer's mean step time over the last cycle
             for b in peers:
