@@ -371,17 +371,11 @@ def _merged_strip(p, a, b, near: ti.template(), far: ti.template(), j, sg: ti.f6
     """(near, far) weights of the sub-rows from the near edge to fraction sg, merged: with Phi(s) the
     potential of the strip from 0 to s, int_0^sg s dPhi = sg Phi(sg) - int_0^sg Phi ds, the last
     integral by two-point Gauss (exact to (sg L / dist)^4 relative); the far-edge weight is s, the near 1 - s."""
-    phi = 0.0
+    phi = doublet_quad_potential(p, a, b, _strip_point(near, far, j + 1, sg), _strip_point(near, far, j, sg))
     acc = 0.0
-    for q in range(3):  # Phi(sg), then the two Gauss points; one inlined solid angle (Taichi's front end
-        sq = sg  # re-parses every inlined copy in each process)
-        if q > 0:
-            sq = sg * (0.5 + (q - 1.5) / ti.sqrt(3.0))
-        v = doublet_quad_potential(p, a, b, _strip_point(near, far, j + 1, sq), _strip_point(near, far, j, sq))
-        if q == 0:
-            phi = v
-        else:
-            acc += v
+    for q in ti.static(range(2)):
+        sq = sg * (0.5 + (q - 0.5) / ti.sqrt(3.0))
+        acc += doublet_quad_potential(p, a, b, _strip_point(near, far, j + 1, sq), _strip_point(near, far, j, sq))
     first = sg * phi - 0.5 * sg * acc
     return ti.math.vec2(phi - first, first)
 
@@ -420,17 +414,14 @@ def _k_linear_strip_potential(pts: nd2, near: nd2, far: nd2, edges: nd1, eta: ti
             start = ti.max(edges[g], (1.0 - MERGE_BAND) * edges[g + 1])
             y = ti.min(ti.max((x - start) / (edges[g + 1] - start), 0.0), 1.0)
             blend = y * y * (3.0 - 2.0 * y)
-        # The merges of g and (in the blend band) g + 1 sub-rows, each evaluated once, at one call
-        # site: every inlined copy of the solid angle costs front-end time in every process.
+        # The merges of g and (in the blend band) g + 1 sub-rows, each evaluated once (the blend's step
+        # needs the g-merge too).
         merged_g = ti.math.vec2(0.0, 0.0)
+        if g > 0:
+            merged_g = _merged_strip(p, a, b, near, far, j, edges[g])
         merged_next = ti.math.vec2(0.0, 0.0)
-        for which in range(2):
-            if (which == 0 and g > 0) or (which == 1 and blend > 0.0):
-                v = _merged_strip(p, a, b, near, far, j, edges[g + which])
-                if which == 0:
-                    merged_g = v
-                else:
-                    merged_next = v
+        if blend > 0.0:
+            merged_next = _merged_strip(p, a, b, near, far, j, edges[g + 1])
         w = ti.math.vec2(0.0, 0.0)
         if g > 0:
             w += merged_g
