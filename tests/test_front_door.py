@@ -401,6 +401,34 @@ def test_diverged_run_exits_1_with_the_message(tiny, tmp_path, capsys, monkeypat
     assert not (tmp_path / "o" / "summary.json").exists()
 
 
+def test_taichi_front_end_reads_each_function_source_once(kernels, monkeypatch):
+    """tbem's init makes Taichi read a ti.func's source once a process, not at each of its call
+    sites (about a third of the kernel loading of a run), and the kernel computes the same."""
+    import taichi as ti
+    from taichi.lang import kernel_impl
+
+    from tbem.kernels.backend import _cached_function_sources
+
+    assert _cached_function_sources()
+    reads = []
+    original = kernel_impl.getsourcelines
+    monkeypatch.setattr(kernel_impl, "getsourcelines", lambda f: reads.append(f.__name__) or original(f))
+
+    @ti.func
+    def cube(v):
+        return v * v * v
+
+    @ti.kernel
+    def three_sites(x: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+        for i in range(x.shape[0]):
+            x[i] = cube(x[i]) + cube(2.0) - cube(1.0)
+
+    x = np.array([0.5, -2.0])
+    three_sites(x)
+    assert x.tolist() == [0.125 + 7.0, -8.0 + 7.0]
+    assert reads.count("cube") == 1 and reads.count("three_sites") == 1
+
+
 def test_taichi_front_end_keeps_a_short_source_position(kernels):
     """tbem's init replaces the source excerpt Taichi formats for every kernel statement (2 s a
     process) with its file and line: a compile error still names where it is."""

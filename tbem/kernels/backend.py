@@ -12,9 +12,11 @@ process crash it.
 
 from __future__ import annotations
 
+import ast
 import contextlib
 import os
 import sys
+import textwrap
 
 # Taichi prints a banner to stdout at import; tbem's stdout carries results (``--json``), so the
 # banner is off unless the user asks for it.
@@ -65,6 +67,63 @@ def _short_source_positions() -> bool:
     return True
 
 
+def _cached_function_sources() -> bool:
+    """Make Taichi's front end read each kernel's and ``ti.func``'s source once a process.
+
+    Taichi 1.7 inlines a ``ti.func`` at every call site, and for every one it reads the function's
+    source again (``inspect.getsourcelines``, which tokenises the whole module up to it), re-wraps
+    every line with ``textwrap`` and parses it: 1261 reads for the kernels of one flapping run.
+    Here the source text is read once per function and only parsed per call site (the parser
+    gives a fresh tree each time, which the transformer is free to annotate), so the IR, and the
+    offline cache's keys, are the same. Measured with one thread beside three sweep workers on the
+    project's 2-core machine, alternating: the two 4 x 4 warm-up runs of
+    ``benchmarks/bench_flapping.py`` loaded their kernels in 5.7-6.8 s instead of 7.3-9.9 s (three
+    runs each). Off, with Taichi left alone, under ``TBEM_TAICHI_SOURCE_HINTS=1`` and where Taichi
+    is not the 1.7 it was written for.
+    """
+    if os.environ.get("TBEM_TAICHI_SOURCE_HINTS", "0") not in ("", "0"):
+        return False
+    try:
+        from taichi.lang import kernel_impl
+        from taichi.lang.ast.ast_transformer_utils import ASTTransformerContext
+    except ImportError:  # pragma: no cover - another Taichi layout
+        return False
+    original = getattr(kernel_impl, "_get_tree_and_ctx", None)
+    if original is None or tuple(ti.__version__)[:2] != (1, 7) or not hasattr(kernel_impl, "_get_global_vars"):
+        return False
+    if getattr(original, "_tbem_cached", False):
+        return True
+    sources = {}
+
+    def source(func):
+        hit = sources.get(func)
+        if hit is None:  # what Taichi's _get_tree_and_ctx reads, once
+            file = kernel_impl.getsourcefile(func)
+            lines, start_lineno = kernel_impl.getsourcelines(func)
+            lines = [textwrap.fill(line, tabsize=4, width=9999) for line in lines]
+            hit = sources[func] = (file, tuple(lines), start_lineno, textwrap.dedent("\n".join(lines)))
+        return hit
+
+    def _get_tree_and_ctx(self, excluded_parameters=(), is_kernel=True, arg_features=None, args=None,
+                          ast_builder=None, is_real_function=False):
+        # Taichi 1.7.4's function of the same name, with the source read through the cache.
+        file, lines, start_lineno, text = source(self.func)
+        tree = ast.parse(text)
+        tree.body[0].decorator_list = []
+        global_vars = kernel_impl._get_global_vars(self.func)
+        if is_kernel or is_real_function:
+            for i in self.template_slot_locations:  # inject the template arguments into the globals
+                global_vars[self.arguments[i].name] = args[i]
+        return tree, ASTTransformerContext(
+            excluded_parameters=excluded_parameters, is_kernel=is_kernel, func=self, arg_features=arg_features,
+            global_vars=global_vars, argument_data=args, src=list(lines), start_lineno=start_lineno, file=file,
+            ast_builder=ast_builder, is_real_function=is_real_function)
+
+    _get_tree_and_ctx._tbem_cached = True
+    kernel_impl._get_tree_and_ctx = _get_tree_and_ctx
+    return True
+
+
 def init(arch: str = "cpu", threads: int | None = None, *, offline_cache: bool = True) -> None:
     """Initialise Taichi in float64 for tbem's kernels (idempotent within a process).
 
@@ -96,6 +155,7 @@ def init(arch: str = "cpu", threads: int | None = None, *, offline_cache: bool =
             raise ValueError(f"threads = {threads} is invalid: it must be >= 1")
         kwargs["cpu_max_num_threads"] = int(threads)
     _short_source_positions()
+    _cached_function_sources()
     with contextlib.redirect_stdout(sys.stderr):  # "[Taichi] Starting on arch=..." is a log line
         ti.init(arch=getattr(ti, ARCHES[arch]), **kwargs)
     running = current_arch()
