@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -419,6 +420,11 @@ def _run_check(args) -> int:
         print(f"\n[{section}]")
         for key, value in values.items():
             print(f"{key} = {_toml_value(value)}")
+        part = getattr(case, section)
+        if section != "pitch" and dataclasses.is_dataclass(part):  # the pitch law's unset keys are other laws'
+            unset = [f.name for f in dataclasses.fields(part) if getattr(part, f.name) is None]
+            if unset:
+                print(f"# optional, not set (their defaults are derived or off; README, case files): {', '.join(unset)}")
     print("\n# derived:")
     rows = [
         ("frequency f", f"{case.frequency:.6g} Hz"),

@@ -218,7 +218,7 @@ class NumericsConfig:
     rolling up and convects with the onset, a frozen far wake that still induces (§5.3)."""
 
     # The cheapest measured setting within 2% of converged in C_T and eta on the default case (C_T
-    # +1.8%, eta +0.3% of the extrapolated values; docs/method.md §13.1). About 95 s and 2 GiB on 2
+    # +1.8%, eta +0.3% of the extrapolated values; docs/method.md §13.1). About 94 s and 2 GiB on 2
     # cores; studies/cases/screening.toml is the quick screening run (N_c 20, N_s 16, 40 steps).
     chordwise: int = 192
     spanwise: int = 32

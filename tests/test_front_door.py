@@ -283,6 +283,23 @@ def test_empty_case_file_is_noted(text, tmp_path, capsys):
     assert note in captured.err and "chordwise = 192" in captured.out
 
 
+def test_check_prints_a_case_file_of_the_resolved_case(tmp_path, capsys):
+    """``tbem check`` prints the resolved case as a case file: it loads back to the same case, and
+    the optional keys left unset are named (a comment), not dropped silently."""
+    from tbem.config import load_case
+
+    case = tmp_path / "c.toml"
+    case.write_text("[heave]\nstrouhal = 0.4\n[numerics]\nchordwise = 12\nspanwise = 6\nfree_wake_length = 7.0\n")
+    assert main(["check", str(case)]) == 0
+    printed = capsys.readouterr().out
+    again = tmp_path / "again.toml"
+    again.write_text(printed)
+    assert load_case(again).to_dict() == load_case(case).to_dict()
+    unset = [line for line in printed.splitlines() if line.startswith("# optional, not set")]
+    assert "series" in unset[0]  # [heave]
+    assert "core_radius" in unset[-1] and "dwell_steps" in unset[-1] and "free_wake_length" not in unset[-1]
+
+
 def test_empty_case_file_runs_the_default_case(tmp_path, capsys, monkeypatch):
     """``tbem run`` on an empty file builds the default case (its setup alone is about 18 s on 2
     cores, so one of the two empty forms above is run, not both)."""
