@@ -8,8 +8,9 @@ docs/method.md §4-§6. :meth:`Simulation.step` runs one time step t_n = n dt as
    Woodbury update: the newest wake panel runs from the trailing edge at t_n to the previous
    trailing edge, convected (the newest free node row), and its doublet strength is linear, from
    mu_K^n = mu_upperTE - mu_lowerTE at the trailing edge (Morino's condition) to mu_K^(n-1) at
-   its far edge. It is evaluated as ``newest_subrows`` constant sub-rows graded as s = (i/M)³
-   from the trailing edge, whose weights build W_n (on mu_K^n) and V_n (on mu_K^(n-1));
+   its far edge. It is evaluated as constant sub-rows graded geometrically from about a quarter of
+   the TE panel at the trailing edge (:func:`newest_panel_grading`, docs/method.md §4.2),
+   whose weights build W_n (on mu_K^n) and V_n (on mu_K^(n-1));
 3. **loads** from :class:`tbem.forces.PressureLoads` (unsteady Bernoulli with the body-frame
    dmu/dt, :func:`tbem.timediff.backward_derivative`); for a strongly coupled pitch law, phases
    1-3 repeat on trial pitch states until the motion and the moment agree. A jump of the pitch
@@ -72,8 +73,8 @@ class SimulationDiverged(RuntimeError):
 
 
 #: Merging ratio of the newest panel's sub-rows in the solve (linear_strip_potential's eta): the
-#: potential of W_n and V_n moves by 1.7e-6 and 3.2e-5 of their largest values (N_c 24, N_s 48) and
-#: the influence costs about a ninth of the sub-row-by-sub-row sum.
+#: potential of W_n and V_n moves by 2.4e-6 and 2.8e-5 of their largest values (N_c 24, N_s 48; with
+#: the blended merge, docs/method.md §4.2) and the influence costs about a ninth of the sub-row-by-sub-row sum.
 STRIP_MERGE = 0.1
 
 #: Most trial solves per step of a strongly coupled pitch law before the step is declared diverged.
