@@ -39,6 +39,25 @@ def is_initialized() -> bool:
     return impl.get_runtime().prog is not None
 
 
+def _front_end_left_alone() -> bool:
+    """Whether tbem leaves Taichi's front end as shipped: under ``TBEM_TAICHI_SOURCE_HINTS=1``, or
+    with a Taichi other than the 1.7 (1.7.4) that the two shortcuts below were written for."""
+    return (os.environ.get("TBEM_TAICHI_SOURCE_HINTS", "0") not in ("", "0")
+            or tuple(ti.__version__)[:2] != (1, 7))
+
+
+def _patch(owner, name: str, replacement) -> bool:
+    """Put ``replacement`` in place of Taichi's ``owner.name`` (once: a second call finds it there);
+    False, and Taichi left alone, where ``owner`` has no such attribute."""
+    original = getattr(owner, name, None)
+    if original is None:
+        return False
+    if not getattr(original, "_tbem", False):
+        replacement._tbem = True
+        setattr(owner, name, replacement)
+    return True
+
+
 def _short_source_positions() -> bool:
     """Make Taichi's front end record a kernel statement's position as one line (file, line,
     function) instead of the source excerpt with a caret line that it formats with ``textwrap``
@@ -47,24 +66,17 @@ def _short_source_positions() -> bool:
     keys do not change). Set ``TBEM_TAICHI_SOURCE_HINTS=1`` to keep Taichi's full messages (a
     Taichi compile error then shows the offending source). Returns whether the shortcut is on;
     it is skipped, and Taichi left alone, where its front end is not the one it was written for."""
-    if os.environ.get("TBEM_TAICHI_SOURCE_HINTS", "0") not in ("", "0"):
+    if _front_end_left_alone():
         return False
     try:
         from taichi.lang.ast.ast_transformer_utils import ASTTransformerContext
     except ImportError:  # pragma: no cover - another Taichi layout
         return False
-    original = getattr(ASTTransformerContext, "get_pos_info", None)
-    if original is None or tuple(ti.__version__)[:2] != (1, 7):  # (1, 7, 4)
-        return False
-    if getattr(original, "_tbem_short", False):
-        return True
 
     def get_pos_info(self, node):
         return f'File "{self.file}", line {node.lineno + self.lineno_offset}, in {self.func.func.__name__}\n'
 
-    get_pos_info._tbem_short = True
-    ASTTransformerContext.get_pos_info = get_pos_info
-    return True
+    return _patch(ASTTransformerContext, "get_pos_info", get_pos_info)
 
 
 def _cached_function_sources() -> bool:
@@ -81,18 +93,15 @@ def _cached_function_sources() -> bool:
     runs each). Off, with Taichi left alone, under ``TBEM_TAICHI_SOURCE_HINTS=1`` and where Taichi
     is not the 1.7 it was written for.
     """
-    if os.environ.get("TBEM_TAICHI_SOURCE_HINTS", "0") not in ("", "0"):
+    if _front_end_left_alone():
         return False
     try:
         from taichi.lang import kernel_impl
         from taichi.lang.ast.ast_transformer_utils import ASTTransformerContext
     except ImportError:  # pragma: no cover - another Taichi layout
         return False
-    original = getattr(kernel_impl, "_get_tree_and_ctx", None)
-    if original is None or tuple(ti.__version__)[:2] != (1, 7) or not hasattr(kernel_impl, "_get_global_vars"):
+    if not hasattr(kernel_impl, "_get_global_vars"):  # pragma: no cover - another Taichi layout
         return False
-    if getattr(original, "_tbem_cached", False):
-        return True
     sources = {}
 
     def source(func):
@@ -119,9 +128,7 @@ def _cached_function_sources() -> bool:
             global_vars=global_vars, argument_data=args, src=list(lines), start_lineno=start_lineno, file=file,
             ast_builder=ast_builder, is_real_function=is_real_function)
 
-    _get_tree_and_ctx._tbem_cached = True
-    kernel_impl._get_tree_and_ctx = _get_tree_and_ctx
-    return True
+    return _patch(kernel_impl, "_get_tree_and_ctx", _get_tree_and_ctx)
 
 
 def init(arch: str = "cpu", threads: int | None = None, *, offline_cache: bool = True) -> None:
