@@ -50,14 +50,14 @@ ROW_DIAMETER = 31
 TABLE_ROWS = 32
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise a x b of (N, 3) arrays: np.cross's arithmetic, bitwise, without its per-call
-    overhead (about 0.1 ms, five times for each wake sheet a step builds)."""
-    out = np.empty_like(a)
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return out
+def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b of (3, N) component rows (each component as np.cross computes it, bitwise)."""
+    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _norm_rows(a: np.ndarray) -> np.ndarray:
+    """|a| of (3, N) component rows: ``np.linalg.norm(a.T, axis=1)``, bitwise (its sum runs x + y + z in order)."""
+    return np.sqrt((a[0] * a[0] + a[1] * a[1]) + a[2] * a[2])
 
 
 def far_field_squared(far_field_factor: float | None) -> float | None:
@@ -139,42 +139,54 @@ class PanelSet:
             raise ValueError(f"corners must have shape (N, 4, 3), got {corners.shape}")
         if not np.all(np.isfinite(corners)):
             raise ValueError("corners contain NaN or infinite coordinates")
-        p1, p2, p3, p4 = (corners[:, k] for k in range(4))
+        # The arithmetic runs on (3, N) component rows, the layout of ``table``, instead of strided
+        # views of the (N, 4, 3) corners: a wake sheet is built every step (measured A/B in one
+        # process beside two sweep workers: 4.7 against 3.2 ms for 2944 panels). The sums are
+        # written in the order NumPy's (N, 3) reductions take, so every field is bitwise what the
+        # row-wise form gave (tests/test_panelset.py; the regression pins of a free wake hang on it).
+        ct = np.ascontiguousarray(corners.transpose(1, 2, 0))  # (4, 3, N): corner k, component c
+        p1, p2, p3, p4 = ct
         d13 = p3 - p1
         d24 = p4 - p2
-        vector_area = 0.5 * _cross(d13, d24)
-        area = np.linalg.norm(vector_area, axis=1)
+        vector_area = 0.5 * _cross_rows(d13, d24)
+        area = _norm_rows(vector_area)
         if corners.shape[0] and np.min(area) <= 0.0:
             bad = int(np.argmin(area))
             raise ValueError(f"panel {bad} has zero area (corners {corners[bad].tolist()})")
-        normal = vector_area / area[:, None]
-        centroid = corners.mean(axis=1)
+        normal = vector_area / area
+        centroid = (((p1 + p2) + p3) + p4) / 4.0  # corners.mean(axis=1), bitwise
         # Area-weighted centroid, averaged over both diagonal splits: a warped quad's centroid then
         # does not depend on which corner is called P1, so mirror-image panels have mirror-image
         # centroids (exact symmetry of the far-field forms; the solid angle off the panel does
         # not depend on the split at all).
         def split_centroid(a, b, c, d):
-            t1 = 0.5 * np.linalg.norm(_cross(b - a, c - a), axis=1)
-            t2 = 0.5 * np.linalg.norm(_cross(c - a, d - a), axis=1)
-            return ((a + b + c) * t1[:, None] + (a + c + d) * t2[:, None]) / (3.0 * (t1 + t2)[:, None])
+            t1 = 0.5 * _norm_rows(_cross_rows(b - a, c - a))
+            t2 = 0.5 * _norm_rows(_cross_rows(c - a, d - a))
+            return ((a + b + c) * t1 + (a + c + d) * t2) / (3.0 * (t1 + t2))
 
         area_centroid = 0.5 * (split_centroid(p1, p2, p3, p4) + split_centroid(p2, p3, p4, p1))
+        centroid, normal = np.ascontiguousarray(centroid.T), np.ascontiguousarray(normal.T)  # (N, 3)
+        # The projection's dot product stays the (N, 4, 3) einsum: its summation order is the
+        # einsum's own (SIMD), which plain sums do not reproduce bitwise.
         offset = np.einsum("nkc,nc->nk", corners - centroid[:, None, :], normal)
         projected = corners - offset[:, :, None] * normal[:, None, :]
-        diameter = np.maximum(np.linalg.norm(d13, axis=1), np.linalg.norm(d24, axis=1))
-        table = np.concatenate(  # the row order of ROW_* above
-            [corners.reshape(-1, 12).T, projected.reshape(-1, 12).T, area_centroid.T, normal.T, area[None], diameter[None]]
-        )
-        assert table.shape[0] == TABLE_ROWS
+        diameter = np.maximum(_norm_rows(d13), _norm_rows(d24))
+        table = np.empty((TABLE_ROWS, corners.shape[0]))  # the row order of ROW_* above
+        table[ROW_CORNERS:ROW_CORNERS + 12] = ct.reshape(12, -1)
+        table[ROW_PROJECTED:ROW_PROJECTED + 12] = projected.reshape(-1, 12).T
+        table[ROW_AREA_CENTROID:ROW_AREA_CENTROID + 3] = area_centroid
+        table[ROW_NORMAL:ROW_NORMAL + 3] = normal.T
+        table[ROW_AREA] = area
+        table[ROW_DIAMETER] = diameter
         return cls(
             corners=corners,
-            projected=np.ascontiguousarray(projected),
-            centroid=np.ascontiguousarray(centroid),
-            area_centroid=np.ascontiguousarray(area_centroid),
-            normal=np.ascontiguousarray(normal),
-            area=np.ascontiguousarray(area),
-            diameter=np.ascontiguousarray(diameter),
-            table=np.ascontiguousarray(table),
+            projected=projected,
+            centroid=centroid,
+            area_centroid=np.ascontiguousarray(area_centroid.T),
+            normal=normal,
+            area=area,
+            diameter=diameter,
+            table=table,
         )
 
     def moved(self, rotation: np.ndarray, translation: np.ndarray) -> "PanelSet":

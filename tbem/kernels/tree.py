@@ -127,6 +127,38 @@ def _grid_tree(rows: int, cols: int, leaf_size: int):
     return out
 
 
+@lru_cache(maxsize=64)
+def _grid_layout(rows: int, cols: int, leaf_size: int):
+    """The node table of one (rows x cols) grid with grid-local indices, from its :func:`_grid_tree`:
+    (start, end, skip, leaf, depth, parent, perm), read-only.
+
+    ``start:end`` is each node's range of ``perm``, the grid's panels (row-major index) leaf by
+    leaf, each leaf block row-major; ``skip`` the next node outside its subtree. Like the topology,
+    it depends on the shape alone: a step's sheets keep their shapes (the body, the newest panel's
+    and the near rows' sub-rows), all but the growing wake grid, so it is computed once a run.
+    """
+    r0, r1, c0, c1, depth, parent = _grid_tree(rows, cols, leaf_size)
+    count = (r1 - r0) * (c1 - c0)
+    leaf = count <= leaf_size
+    size = np.ones(r0.size, dtype=np.int64)
+    for d in range(int(depth.max()), 0, -1):
+        at = np.nonzero(depth == d)[0]
+        np.add.at(size, parent[at], size[at])
+    skip = np.arange(r0.size) + size
+    leaf_counts = np.where(leaf, count, 0)
+    start = np.concatenate([[0], np.cumsum(leaf_counts)[:-1]])
+    # Panels of each leaf, block row-major.
+    lf = np.nonzero(leaf)[0]
+    reps = np.repeat(lf, count[lf])
+    local = np.arange(reps.size) - np.repeat(start[lf], count[lf])
+    width = (c1 - c0)[reps]
+    perm = (r0[reps] + local // width) * cols + c0[reps] + local % width
+    out = (start, start + count, skip, leaf, depth, parent, perm)
+    for a in out:
+        a.flags.writeable = False
+    return out
+
+
 def _child_levels(depth: np.ndarray, parent: np.ndarray):
     """Per depth, deepest first: the (first, second) children of the level's parents, so that an
     update of the parents from one of the two index sets never names a parent twice."""
@@ -393,30 +425,15 @@ class PanelTree:
         grids = [(n, 1)] if grids is None else [(int(r), int(c)) for r, c in grids if r * c > 0]
         if sum(r * c for r, c in grids) != n:
             raise ValueError(f"grids {grids} hold {sum(r * c for r, c in grids)} panels, the panel set {n}")
-        parts, perms, base, node_base = [], [], 0, 0
+        parts, base, node_base = [], 0, 0
         for rows, cols in grids:
-            r0, r1, c0, c1, depth, parent = _grid_tree(rows, cols, leaf_size)
-            count = (r1 - r0) * (c1 - c0)
-            leaf = count <= leaf_size
-            size = np.ones(r0.size, dtype=np.int64)
-            for d in range(int(depth.max()), 0, -1):
-                at = np.nonzero(depth == d)[0]
-                np.add.at(size, parent[at], size[at])
-            skip = np.arange(r0.size) + size
-            leaf_counts = np.where(leaf, count, 0)
-            start = np.concatenate([[0], np.cumsum(leaf_counts)[:-1]])
-            # Panels of each leaf, block row-major.
-            lf = np.nonzero(leaf)[0]
-            reps = np.repeat(lf, count[lf])
-            local = np.arange(reps.size) - np.repeat(start[lf], count[lf])
-            width = (c1 - c0)[reps]
-            perms.append(base + (r0[reps] + local // width) * cols + c0[reps] + local % width)
-            parts.append((start + base, start + count + base, skip + node_base, leaf, depth,
-                          np.where(parent < 0, -1, parent + node_base)))
+            start, end, skip, leaf, depth, parent, perm = _grid_layout(rows, cols, leaf_size)
+            parts.append((start + base, end + base, skip + node_base, leaf, depth,
+                          np.where(parent < 0, -1, parent + node_base), perm + base))
             base += rows * cols
-            node_base += r0.size
-        start, end, skip, leaf, depth, parent = (np.concatenate([p[k] for p in parts]) for k in range(6))
-        perm = np.ascontiguousarray(np.concatenate(perms).astype(np.int32))
+            node_base += start.size
+        start, end, skip, leaf, depth, parent, perm = (np.concatenate([p[k] for p in parts]) for k in range(7))
+        perm = np.ascontiguousarray(perm.astype(np.int32))
         nodes = np.ascontiguousarray(np.stack([start, end, skip, leaf.astype(np.int64)]).astype(np.int32))
 
         # Centres: area-weighted means of the panel area centroids; radii from the panel corners.
