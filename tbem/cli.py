@@ -137,6 +137,7 @@ def _add_steady(sub) -> None:
 
 
 def _run_steady(args) -> int:
+    from tbem.config import MESH_MAXIMUM
     from tbem.geometry.airfoils import Naca4
     from tbem.geometry.wing import default_num_spanwise
     from tbem.io.run_output import STEADY_OUTPUTS
@@ -163,11 +164,11 @@ def _run_steady(args) -> int:
     speed = require_real("--speed", args.speed, minimum=_SCALE[0], maximum=_SCALE[1], unit="m/s")
     density = require_real("--density", args.density, minimum=_SCALE[0], maximum=_SCALE[1], unit="kg/m^3")
     pitch_axis = require_real("--pitch-axis", args.pitch_axis, minimum=0.0, maximum=1.0, unit="chord")
-    chordwise = require_int("--chordwise", args.chordwise, minimum=4)
+    chordwise = require_int("--chordwise", args.chordwise, minimum=4, maximum=MESH_MAXIMUM)
     if args.spanwise is None:
         spanwise, spanwise_note = default_num_spanwise(span_over_chord), f" (the default for s/c = {span_over_chord:g})"
     else:
-        spanwise, spanwise_note = require_int("--spanwise", args.spanwise, minimum=4), ""
+        spanwise, spanwise_note = require_int("--spanwise", args.spanwise, minimum=4, maximum=MESH_MAXIMUM), ""
     n = 2 * chordwise * spanwise
     most = largest_panel_count()
     if most // (2 * spanwise) >= 4:
@@ -558,6 +559,9 @@ def _add_sweep(sub) -> None:
                    "and must see --out at the same path")
     p.add_argument("--quick", action="store_true", help="apply the sweep file's [quick] table (coarse, few cases)")
     p.add_argument("--retry-failed", action="store_true", help="also run again the cases recorded as failed")
+    p.add_argument("--replace-sweep", action="store_true",
+                   help="run SWEEP in --out although --out holds another sweep (other title or cases, e.g. an edited "
+                   "axis): results.nc is rebuilt for SWEEP; the records of both stay in cases/")
     p.set_defaults(handler=_run_sweep)
 
 
@@ -581,7 +585,7 @@ def _run_sweep(args) -> int:
     try:
         with bar if bar is not None else contextlib.nullcontext():
             report = run_sweep(sweep, args.out, workers=args.workers, client=client, retry_failed=args.retry_failed,
-                               progress=bar if bar is not None else PlainProgress())
+                               replace_sweep=args.replace_sweep, progress=bar if bar is not None else PlainProgress())
     except KeyboardInterrupt:
         print(f"tbem: sweep interrupted; the finished cases are recorded in {args.out / 'cases'} and "
               f"{args.out / 'results.nc'} holds them; run the same command again to resume", file=sys.stderr)

@@ -63,6 +63,11 @@ FAST_WAKE_MODES = ("auto", "on", "off")
 #: sheets of 10⁴ panels (docs/method.md §5.7): about 1e-3 to 4e-3 at 0.3, below 1e-5 at 0.06;
 #: beyond 0.5 a cluster's expansion is taken at twice its radius, where its truncation is ~1e-1.
 FAST_WAKE_OPENING_RANGE = (0.01, 0.5)
+#: Largest numerics.chordwise and numerics.spanwise, and numerics.steps_per_period: far beyond what
+#: any machine's memory holds (the memory check refuses such runs long before), so that every size
+#: estimate stays a finite number.
+MESH_MAXIMUM = 100_000
+STEPS_MAXIMUM = 1_000_000_000
 #: numerics.core_model: the vortex core of the roll-up (tbem.kernels.core; docs/method.md §5.4).
 CORE_MODEL_CHOICES = ("vatistas", "rosenhead")
 
@@ -80,7 +85,8 @@ class WingConfig:
         require_positive("wing.span", self.span, unit="m")
         require_positive("wing.chord", self.chord, unit="m")
         require_text("wing.section", self.section)
-        Naca4.from_code(self.section)
+        # Stored by its canonical name ("naca0012" and "0012" are NACA0012): one case, one hash.
+        object.__setattr__(self, "section", Naca4.from_code(self.section).name)
         require_real("wing.pitch_axis", self.pitch_axis, minimum=0.0, maximum=1.0, unit="chord")
 
 
@@ -240,15 +246,17 @@ class NumericsConfig:
     dwell_steps: int | None = None
 
     def __post_init__(self):
-        require_int("numerics.chordwise", self.chordwise, minimum=4)
-        require_int("numerics.spanwise", self.spanwise, minimum=4)
-        require_int("numerics.steps_per_period", self.steps_per_period, minimum=8)
-        require_int("numerics.periods", self.periods, minimum=1, maximum=200)
+        # The integer keys are stored as ints: 8.0 is accepted as 8, and the mesh builders need ints.
+        integer = {"chordwise": (4, MESH_MAXIMUM), "spanwise": (4, MESH_MAXIMUM),
+                   "steps_per_period": (8, STEPS_MAXIMUM), "periods": (1, 200), "wake_resolution": (2, 64)}
+        if self.dwell_steps is not None:
+            integer["dwell_steps"] = (1, 64)
+        for key, (lo, hi) in integer.items():
+            object.__setattr__(self, key, require_int(f"numerics.{key}", getattr(self, key), minimum=lo, maximum=hi))
         require_text("numerics.wake", self.wake)
         require_choice("numerics.wake", self.wake, WAKE_MODELS)
         if self.core_radius is not None:
             require_real("numerics.core_radius", self.core_radius, minimum=0.0, unit="m")
-        require_int("numerics.wake_resolution", self.wake_resolution, minimum=2, maximum=64)
         require_text("numerics.spanwise_spacing", self.spanwise_spacing)
         require_choice("numerics.spanwise_spacing", self.spanwise_spacing, ("cosine", "uniform"))
         require_text("numerics.mid_span_symmetry", self.mid_span_symmetry)
@@ -265,8 +273,6 @@ class NumericsConfig:
             require_real("numerics.near_wake_length", self.near_wake_length, minimum=0.0, unit="m")
         if self.free_wake_length is not None:
             require_positive("numerics.free_wake_length", self.free_wake_length, unit="m")
-        if self.dwell_steps is not None:
-            require_int("numerics.dwell_steps", self.dwell_steps, minimum=1, maximum=64)
 
 
 @dataclass(frozen=True)
@@ -281,12 +287,33 @@ class Case:
 
     def __post_init__(self):
         law = PITCH_LAWS[self.pitch.law]
+        # Each key can be in range while their combination over- or underflows (h0 = 1e-320): the
+        # frequency and the time step must be finite and positive before anything uses them.
+        self._check_frequency(self.numerics.steps_per_period)
         if self.numerics.dwell_steps is not None:  # resolve the directive (NumericsConfig.dwell_steps)
             needed = law.steps_for_dwell(self, self.numerics.dwell_steps)
             steps = max(self.numerics.steps_per_period, needed or 0)
             object.__setattr__(self, "numerics", dataclasses.replace(self.numerics, dwell_steps=None,
                                                                      steps_per_period=steps))
+            self._check_frequency(steps)
         law.validate_case(self)
+
+    def _check_frequency(self, steps_per_period: int) -> None:
+        # Guarded divisions: after ti.init the CPU flushes subnormals to zero (Taichi sets FTZ/DAZ),
+        # so 2 h0 or f N of a subnormal is 0 there.
+        try:
+            f = self.frequency
+        except ZeroDivisionError:
+            f = math.inf
+        per_step = f * steps_per_period
+        dt = 1.0 / per_step if per_step > 0.0 else math.inf
+        if not (math.isfinite(f) and f > 0.0 and math.isfinite(dt) and dt > 0.0):
+            given = ("heave.period" if self.heave.series is not None else
+                     "heave.frequency" if self.heave.frequency is not None else
+                     "heave.strouhal, heave.amplitude and flow.speed (f = St U / (2 h0))")
+            raise InputError(f"the flapping frequency f = {f:g} Hz (time step {dt:g} s at {steps_per_period} steps a "
+                             f"period) is not a finite positive number: it comes from {given}; choose values whose "
+                             "f and time step are finite")
 
     @property
     def frequency(self) -> float:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tbem.validation import InputError
+from tbem.validation import InputError, show
 
 
 @dataclass(frozen=True)
@@ -66,12 +66,12 @@ class TabulatedHeave:
         bad = ~(np.isfinite(t) & np.isfinite(h))
         if bad.any():
             raise InputError(f"heave series {source!r}: row {int(np.argmax(bad)) + 1} is not finite "
-                             f"(t = {t[bad][0]!r}, h = {h[bad][0]!r})")
+                             f"(t = {show(t[bad][0])}, h = {show(h[bad][0])})")
         steps = np.diff(t)
         if np.any(steps <= 0):
             k = int(np.argmax(steps <= 0))
             raise InputError(f"heave series {source!r}: time must increase strictly, but row {k + 2} has "
-                             f"t = {t[k + 1]!r} after t = {t[k]!r}")
+                             f"t = {show(t[k + 1])} after t = {show(t[k])}")
         self.times, self.heights, self.source = t, h, source
         self._spline = make_interp_spline(t, h, k=5)
         self._derivs = [self._spline.derivative(n) for n in (1, 2, 3)]

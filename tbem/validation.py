@@ -22,6 +22,9 @@ def show(value) -> str:
     """A value as the user typed it: NumPy scalars print as plain numbers (2.0, not np.float64(2.0))."""
     if hasattr(value, "item") and getattr(value, "ndim", None) == 0:
         value = value.item()
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**30:
+        digits = str(abs(value))  # a TOML integer can have any length: not all of it in a message
+        return f"{'-' if value < 0 else ''}{digits[0]}.{digits[1:4]}e+{len(digits) - 1} (an integer of {len(digits)} digits)"
     return repr(value)
 
 
@@ -56,7 +59,10 @@ def require_real(name: str, value, *, minimum: float = -math.inf, maximum: float
     allowed = f"allowed range is {lo}{_fmt(minimum)}, {_fmt(maximum)}{hi} [{unit}]"
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise InputError(f"{name} = {show(value)} is invalid: expected a real number; {allowed}")
-    x = float(value)
+    try:
+        x = float(value)
+    except OverflowError:  # an integer beyond the float range (TOML integers have no bound)
+        x = math.inf if value > 0 else -math.inf
     if not math.isfinite(x):
         raise InputError(f"{name} = {show(value)} is invalid: it must be finite; {allowed}")
     below = x < minimum or (x == minimum and not include_minimum)

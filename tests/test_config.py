@@ -55,11 +55,32 @@ def test_default_case_is_the_brief():
      ({"heave": {"strouhal": 0}}, "heave.strouhal"), ({"heave": {"strouhal": float("nan")}}, "heave.strouhal"),
      ({"heave": {"strouhal": 0.3, "frequency": 1.0}}, "exactly one"), ({"pitch": {"law": "magic"}}, "pitch.law"),
      ({"numerics": {"wake": "frozen"}}, "numerics.wake"), ({"numerics": {"chordwise": 2}}, "numerics.chordwise"),
-     ({"wing": {"section": "NACA123"}}, "section")],
+     ({"wing": {"section": "NACA123"}}, "section"),
+     # TOML integers have no bound: beyond the float range they are not finite, beyond any memory too large.
+     ({"wing": {"span": 10**400}}, r"wing.span = 1.000e\+400 \(an integer of 401 digits\) is invalid: it must be finite"),
+     ({"numerics": {"chordwise": 10**400}}, r"numerics.chordwise = 1.000e\+400 .* allowed range is \[4, 100000\]"),
+     ({"numerics": {"steps_per_period": 10**10}}, r"numerics.steps_per_period = 10000000000 is invalid"),
+     ({"numerics": {"periods": 2.5}}, r"numerics.periods = 2.5 is invalid: expected an integer"),
+     # Each key in range, their combination not: f = St U / (2 h0) overflows, or the time step underflows.
+     ({"heave": {"amplitude": 1e-320}}, r"flapping frequency f = inf Hz .* heave.strouhal, heave.amplitude and flow.speed"),
+     # (f prints as 9.99989e-321, or 0e-321 once ti.init has set the CPU to flush subnormals)
+     ({"heave": {"frequency": 1e-320}}, r"flapping frequency f = \S+ Hz \(time step inf s .* heave.frequency"),
+     ({"heave": {"frequency": 1e307}}, r"flapping frequency f = 1e\+307 Hz \(time step 0 s")],
 )
 def test_bad_cases(data, needle):
     with pytest.raises(InputError, match=needle):
         Case.from_dict(data)
+
+
+def test_whole_number_floats_are_stored_as_integers_and_sections_by_their_name():
+    """periods = 3.0 is the case periods = 3 (the mesh and time loop need ints; a float slipped
+    through to the mesh builder before 0.2.9); "naca0012" and "0012" are NACA0012, one case."""
+    case = Case.from_dict({"numerics": {"chordwise": 8.0, "spanwise": 6.0, "steps_per_period": 16.0, "periods": 3.0,
+                                        "wake_resolution": 8.0, "dwell_steps": 3.0}})
+    nm = case.numerics
+    assert all(type(v) is int for v in (nm.chordwise, nm.spanwise, nm.steps_per_period, nm.periods, nm.wake_resolution))
+    assert (nm.chordwise, nm.periods) == (8, 3)
+    assert {Case.from_dict({"wing": {"section": s}}).wing.section for s in ("naca0012", "0012", "NACA0012")} == {"NACA0012"}
 
 
 def test_bad_files(tmp_path):

@@ -68,7 +68,7 @@ def _mtimes(out):
     (TINY_TOML + "[axes]\nheave.strouhal = [0.2, 7.0]\n",
      "axis 'heave.strouhal': heave.strouhal = 7.0 is invalid: allowed range is (0, 5] [-]"),
     (TINY_TOML + "[axes]\n\"numerics.chordwise\" = [6, 3]\n",
-     "axis 'numerics.chordwise': numerics.chordwise = 3 is invalid: allowed range is [4, inf) (integer)"),
+     "axis 'numerics.chordwise': numerics.chordwise = 3 is invalid: allowed range is [4, 100000] (integer)"),
     (TINY_TOML + "[axes]\nheave.strouhal = [0.2, 0.2]\n", "axis 'heave.strouhal' has the value 0.2 twice"),
     ("titel = \"x\"\n" + TINY_TOML + "[axes]\nheave.strouhal = [0.2]\n",
      "unknown key(s) ['titel'] in the sweep file: allowed keys are ['axes', 'base', 'mode', 'quick', 'title']"),
@@ -181,6 +181,58 @@ def test_a_folder_that_another_sweep_holds_is_refused(tmp_path, capsys):
     assert "is in use by another tbem sweep (pid 12345 on elsewhere)" in capsys.readouterr().err
     assert json.loads((out / LOCK_NAME).read_text())["token"] == "theirs"
     assert not any((out / "cases").iterdir())
+
+
+def test_a_folder_of_another_sweep_is_refused_unless_replaced(tmp_path, capsys):
+    """OUT/sweep.json names the sweep a folder holds: a sweep with another title or other cases is
+    refused (exit 2) before it runs or rewrites results.nc; --replace-sweep runs it there, and
+    the records of both stay."""
+    first = _write(tmp_path, 'title = "A"\n' + TINY_TOML + "[axes]\nheave.strouhal = [0.2]\n", "a.toml")
+    out = tmp_path / "out"
+    assert main(["sweep", str(first), "--out", str(out), "--workers", "1"]) == 0
+    held = json.loads((out / "sweep.json").read_text())
+    assert held["title"] == "A" and held["cases"] == [p.hash for p in load_sweep(first).points]
+    results = (out / "results.nc").stat().st_mtime_ns
+    capsys.readouterr()
+    for name, text in (("b.toml", 'title = "B"\n' + TINY_TOML + "[axes]\nheave.strouhal = [0.2]\n"),
+                       ("c.toml", 'title = "A"\n' + TINY_TOML + "[axes]\nheave.strouhal = [0.4]\n")):
+        assert main(["sweep", str(_write(tmp_path, text, name)), "--out", str(out), "--workers", "1"]) == 2
+        err = capsys.readouterr().err
+        assert f"holds another sweep: 'A' (1 cases, from {first})" in err and "--replace-sweep" in err, err
+    assert (out / "results.nc").stat().st_mtime_ns == results and len(list((out / "cases").iterdir())) == 1
+    renamed = tmp_path / "b.toml"  # the same case under another title: nothing to run, results.nc rebuilt
+    assert main(["sweep", str(renamed), "--out", str(out), "--workers", "1", "--replace-sweep"]) == 0
+    assert json.loads((out / "sweep.json").read_text())["title"] == "B"
+    with xr.open_dataset(out / "results.nc") as ds:
+        assert ds.attrs["title"] == "B" and list(ds.status.values) == ["ok"]
+    assert main(["sweep", str(renamed), "--out", str(out), "--workers", "1"]) == 0  # now it is the folder's sweep
+
+
+def test_a_record_of_another_shape_reads_as_missing(tmp_path):
+    """Valid JSON with the right hash and status but no figures (hand-edited, or another program's)
+    is not a record: the case runs again instead of crashing the dataset."""
+    digest = "ab6925b52ffdec50"
+    (tmp_path / "cases").mkdir()
+    for bad in ({"hash": digest, "status": "ok"}, {"hash": digest, "status": "ok", "figures": None, "error": None},
+                {"hash": digest, "status": "failed", "figures": {}, "error": 3}):
+        record_path(tmp_path, digest).write_text(json.dumps(bad))
+        assert read_record(tmp_path, digest) is None
+    record_path(tmp_path, digest).write_text(json.dumps({"hash": digest, "status": "ok", "figures": {}, "error": None}))
+    assert read_record(tmp_path, digest) is not None
+
+
+def test_an_optional_key_set_to_its_default_is_the_same_case():
+    """core_model "vatistas", fast_wake_opening_ratio 0.3 and core_radius 0.05 c are what the case
+    resolves the unset keys to: one case, one hash (as near_wake_length = 0 already was)."""
+    base = {"pitch": {"law": "passive", "stiffness_over_density": 4.0}, "numerics": TINY}
+    plain = case_hash(Case.from_dict(base))
+    for key, value in (("core_model", "vatistas"), ("fast_wake_opening_ratio", 0.3), ("core_radius", 0.05)):
+        explicit = Case.from_dict({**base, "numerics": {**TINY, key: value}})
+        assert case_hash(explicit) == plain, key
+    for key, value in (("core_model", "rosenhead"), ("fast_wake_opening_ratio", 0.2), ("core_radius", 0.1)):
+        assert case_hash(Case.from_dict({**base, "numerics": {**TINY, key: value}})) != plain, key
+    wide = Case.from_dict({**base, "wing": {"chord": 2.0}, "numerics": {**TINY, "core_radius": 0.1}})
+    assert case_hash(wide) == case_hash(Case.from_dict({**base, "wing": {"chord": 2.0}}))  # 0.05 c of a 2 m chord
 
 
 # ---- the worker, in process -------------------------------------------------------------------------
@@ -419,7 +471,7 @@ def test_dask_workers_with_more_than_one_thread_are_refused(tmp_path):
             distributed.Client(cluster) as client:
         with pytest.raises(InputError, match="nthreads"):
             run_sweep(path, tmp_path / "dask", client=client)
-    assert not list((tmp_path / "dask").rglob("*.json"))  # refused before any case ran
+    assert not list((tmp_path / "dask" / "cases").rglob("*.json"))  # refused before any case ran
 
 
 def test_a_sweep_over_a_string_axis_still_ends_cleanly_without_a_chart(tmp_path, capsys):

@@ -10,7 +10,10 @@ Nothing lost, nothing done twice:
 * one sweep run at a time holds ``OUT`` (an ``flock`` on ``OUT/.sweep.lock``, released by the
   kernel when the driver dies), so two drivers never run the same case into the same folder;
 * ``OUT/results.nc`` is rebuilt from the records at the end of every run, also when cases failed
-  or the run was interrupted.
+  or the run was interrupted;
+* ``OUT/sweep.json`` names the sweep the folder holds (its title and case hashes): a different
+  sweep is refused, unless the caller asks to replace it, so one sweep's results.nc is never
+  silently rebuilt for another's cases.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from pathlib import Path
 
 from tbem._version import __version__
 from tbem.resources import require_memory, simulation_memory
+from tbem.io.atomic import write_json
 from tbem.sweep.dataset import write_results
 from tbem.sweep.executors import connect, run_dask, run_local
 from tbem.sweep.progress import SweepProgress
@@ -152,6 +156,33 @@ def _clean_tmp(out: Path) -> None:
         path.unlink(missing_ok=True)
 
 
+#: The file that names the sweep an output folder holds.
+SWEEP_FILE = "sweep.json"
+
+
+def _check_same_sweep(sweep: Sweep, out: Path, replace: bool) -> None:
+    """Refuse a sweep other than the one ``OUT`` holds (``OUT/sweep.json``: same title, same cases),
+    unless ``replace``; then (or on a folder's first run) record this one. A folder of a tbem
+    before 0.2.9 has no sweep.json and takes the sweep it is given."""
+    path = out / SWEEP_FILE
+    hashes = sorted(point.hash for point in sweep.points)
+    try:
+        held = json.loads(path.read_text(encoding="utf-8"))
+        held = held if isinstance(held, dict) and isinstance(held.get("cases"), list) else None
+    except (OSError, ValueError):
+        held = None
+    if held is not None and (held.get("title") != sweep.title or sorted(held["cases"]) != hashes) and not replace:
+        shared = len(set(held["cases"]) & set(hashes))
+        raise InputError(
+            f"out = {str(out)!r} holds another sweep: {held.get('title')!r} ({len(held['cases'])} cases, from "
+            f"{held.get('file')}), while this one is {sweep.title!r} ({len(hashes)} cases{', quick' if sweep.quick else ''}, "
+            f"{shared} of them in common). Choose another folder, or replace it (tbem sweep --replace-sweep): "
+            "results.nc is then rebuilt for this sweep, and the records of both stay in cases/")
+    if held is None or held.get("title") != sweep.title or sorted(held["cases"]) != hashes:
+        write_json(path, {"title": sweep.title, "file": str(sweep.path) if sweep.path else None,
+                          "quick": sweep.quick, "tbem_version": __version__, "cases": hashes})
+
+
 def _check_memory(sweep: Sweep, workers: int) -> None:
     """Refuse, before anything runs, a sweep whose largest case, on every local worker at once,
     would not fit in this machine's memory."""
@@ -191,7 +222,8 @@ def plan(sweep: Sweep, out, *, retry_failed: bool = False) -> tuple[list, list]:
 
 
 def run_sweep(sweep, out, *, workers: int | None = None, scheduler: str | None = None, client=None,
-              retry_failed: bool = False, quick: bool = False, progress=None) -> SweepReport:
+              retry_failed: bool = False, quick: bool = False, replace_sweep: bool = False,
+              progress=None) -> SweepReport:
     """Run the cases of a sweep that have no record yet and write ``OUT/results.nc``.
 
     Parameters
@@ -211,6 +243,9 @@ def run_sweep(sweep, out, *, workers: int | None = None, scheduler: str | None =
         Also run the cases whose record says "failed".
     quick : bool
         With a sweep file: apply its ``[quick]`` table.
+    replace_sweep : bool
+        Run the sweep in ``out`` although ``out`` holds another one (``OUT/sweep.json``): results.nc
+        is rebuilt for this sweep; the other's records stay. Without it, that is an InputError.
     progress : callable, optional
         Called with a :class:`tbem.sweep.progress.SweepProgress` before the first case and after
         each one.
@@ -222,7 +257,8 @@ def run_sweep(sweep, out, *, workers: int | None = None, scheduler: str | None =
     Raises
     ------
     InputError
-        For an invalid sweep, ``out``, ``workers`` or ``scheduler``, before any case runs.
+        For an invalid sweep, ``out``, ``workers`` or ``scheduler``, or an ``out`` that holds another
+        sweep, before any case runs.
     """
     if not isinstance(sweep, Sweep):
         sweep = load_sweep(sweep, quick=quick)
@@ -248,6 +284,7 @@ def run_sweep(sweep, out, *, workers: int | None = None, scheduler: str | None =
     try:
         with _hold(out) as token:
             _clean_tmp(out)  # what killed runs left (this run holds OUT: no one else writes there now)
+            _check_same_sweep(sweep, out, replace_sweep)
             todo, skipped = plan(sweep, out, retry_failed=retry_failed)
             report.skipped, report.ran = len(skipped), len(todo)
             for _, record in skipped:  # a resumed sweep may mix solver versions: say so (its records keep theirs)

@@ -27,6 +27,7 @@ from pathlib import Path
 
 from tbem._version import __version__
 from tbem.config import Case
+from tbem.wake_evaluation import THETA
 from tbem.io.atomic import write_json
 from tbem.validation import InputError
 
@@ -86,6 +87,12 @@ def case_hash(case) -> str:
     data["numerics"].pop("near_wake_length", None)
     if resolved.near_wake_length:
         data["numerics"]["near_wake_length"] = resolved.near_wake_length
+    # An optional key set to the value the case resolves it to when unset is the same case (the
+    # defaults of Case.core_model, Case.fast_wake_opening_ratio and Case.core_radius).
+    for key, default in (("core_model", "vatistas"), ("fast_wake_opening_ratio", THETA),
+                         ("core_radius", 0.05 * resolved.wing.chord)):
+        if key in data["numerics"] and data["numerics"][key] == default:
+            del data["numerics"][key]
     series = data.get("heave", {}).get("series")
     if series is not None and not Path(series).is_file():
         # Hashing the path instead would make the record's name change once the file appears.
@@ -123,6 +130,8 @@ def read_record(out, digest: str) -> dict | None:
         return None
     if not isinstance(record, dict) or record.get("hash") != digest or record.get("status") not in STATUSES:
         return None
+    if not isinstance(record.get("figures"), dict) or not isinstance(record.get("error"), (str, type(None))):
+        return None  # valid JSON of another shape (hand-edited, or of another program): not a record
     return record
 
 
