@@ -123,6 +123,20 @@ def _balance(args) -> int:
 
 # ---- picture --------------------------------------------------------------------------------------
 
+#: The picture formats pyvista's screenshot writes (it reads the suffix, in lower case only).
+PICTURE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+
+
+def _picture_out(out, suffixes=PICTURE_SUFFIXES, what="a picture") -> Path:
+    """``out`` if its suffix is one the renderer writes (checked before anything is rendered)."""
+    out = Path(out)
+    if out.suffix not in suffixes:
+        raise RunFolderError(f"--out {str(out)!r}: {what} is written as one of {', '.join(suffixes)} (lower case)")
+    if out.is_dir():
+        raise RunFolderError(f"--out {str(out)!r} is a folder: give a file name")
+    return out
+
+
 def _picture(args) -> int:
     from diagnostics.picture import VIEWS, animate, render
 
@@ -132,9 +146,8 @@ def _picture(args) -> int:
     if any(w < 16 or w > 8192 for w in args.window):
         raise RunFolderError(f"--window {args.window[0]} {args.window[1]}: width and height must be in [16, 8192] pixels")
     if args.animate:
-        out = args.out or run.path / "wake.gif"
-        if Path(out).suffix.lower() not in (".gif", ".mp4"):
-            raise RunFolderError(f"--out {str(out)!r}: an animation is a .gif (or an .mp4 with imageio-ffmpeg)")
+        out = _picture_out(args.out or run.path / "wake.gif", (".gif", ".mp4"),
+                           "an animation (a .gif, or an .mp4 with imageio-ffmpeg)")
         if args.step is not None:
             raise RunFolderError("--step chooses one saved step: it does not combine with --animate (every step)")
         if Path(out).suffix.lower() == ".mp4":
@@ -145,7 +158,7 @@ def _picture(args) -> int:
                                      "write a .gif instead") from None
         animate(run, out, view=args.view, window=args.window)
     else:
-        out = args.out or run.path / "wake.png"
+        out = _picture_out(args.out or run.path / "wake.png")
         render(run, out, step=args.step, view=args.view, window=args.window)
     print(f"wrote {out}")
     return EXIT_OK
@@ -158,8 +171,10 @@ def _compare(args) -> int:
     from diagnostics.picture import render_pair
 
     runs = [open_run(args.run_a), open_run(args.run_b)]
-    rows = [run_metrics(r) for r in runs]
     out = args.out or Path("compare.png")
+    if not args.no_picture:
+        _picture_out(out)
+    rows = [run_metrics(r) for r in runs]
     if not args.no_picture:
         render_pair(runs, out)
     if args.json:
@@ -188,6 +203,14 @@ def _correlate(args) -> int:
     folders = expand_run_folders(args.paths)
     if len(folders) < 3:
         raise RunFolderError(f"correlate needs at least 3 run folders; {args.paths} hold {len(folders)}")
+    out = args.out
+    names = ("correlations.csv", "wake_metrics.csv", "correlations.png")
+    if out.exists() and not out.is_dir():
+        raise RunFolderError(f"--out {str(out)!r} is a file: correlate writes a folder")
+    held = [n for n in names if (out / n).exists()]
+    if held and not args.overwrite:
+        raise RunFolderError(f"--out {str(out)!r} already holds {', '.join(held)}: give --overwrite to replace them, "
+                             "or choose another --out")
     runs = [open_run(f) for f in folders]
     rows = [run_metrics(run) for run in runs]
     within = " and ".join(args.within) if args.within else None
@@ -197,7 +220,6 @@ def _correlate(args) -> int:
             row["group"] = tuple(f"{v:.12g}" if isinstance(v, float) else str(v)
                                  for v in (run.case_value(key) for key in args.within))
     table = correlations(rows, within="group" if args.within else None)
-    out = args.out
     tbem.write_text(out / "correlations.csv", csv_text(table))
     tbem.write_text(out / "wake_metrics.csv", metrics_csv_text(rows))
     scatter_matrix(rows, table, out / "correlations.png", within=within)
@@ -259,6 +281,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--within", default=None, type=lambda text: [k for k in text.split(",") if k], metavar="KEY[,KEY]",
                    help="correlate within groups of equal case keys, e.g. heave.strouhal (at equal St) or "
                    "heave.strouhal,wing.span")
+    p.add_argument("--overwrite", action="store_true", help="replace the outputs of an earlier correlate in --out")
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler=_correlate)
     return parser

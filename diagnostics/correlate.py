@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from diagnostics.metrics import PERFORMANCE, RING_METRICS
+from tbem import __version__
 
 #: Fewest runs with a metric for its coefficients to be computed.
 MIN_RUNS = 3
@@ -34,7 +35,14 @@ def expand_run_folders(paths) -> list[Path]:
             out += found
         else:
             out.append(p)  # open_run names what is missing
-    return out
+    # Each run once: a folder given twice, or a sweep together with one of its own runs, is one sample.
+    seen, unique = set(), []
+    for p in out:
+        key = p.resolve()
+        if key not in seen:
+            seen.add(key)
+            unique.append(p)
+    return unique
 
 
 def _centred(values: np.ndarray, groups: np.ndarray, ranks: bool) -> np.ndarray:
@@ -111,7 +119,8 @@ def correlations(rows: list[dict], within: str | None = None) -> list[dict]:
 def csv_text(table: list[dict]) -> str:
     """The coefficient table as CSV text."""
     buf = io.StringIO()
-    fields = ["metric", "performance", "runs", "spearman", "spearman_p", "pearson", "pearson_p"]
+    fields = ["metric", "performance", "runs", "spearman", "spearman_p", "pearson", "pearson_p", "tbem_version"]
+    table = [{**row, "tbem_version": __version__} for row in table]  # the version that computed them
     if any("groups" in row for row in table):
         fields.append("groups")  # within-group coefficients: how many groups were pooled
     writer = csv.DictWriter(buf, fieldnames=fields)
@@ -124,7 +133,7 @@ def csv_text(table: list[dict]) -> str:
 def metrics_csv_text(rows: list[dict]) -> str:
     """The per-run metrics as CSV text (one row a run)."""
     buf = io.StringIO()
-    fields = ["run", "label", *PERFORMANCE, *RING_METRICS, "rings", "rings_last_period"]
+    fields = ["run", "label", *PERFORMANCE, *RING_METRICS, "rings", "rings_last_period", "tbem_version"]
     writer = csv.DictWriter(buf, fieldnames=fields, extrasaction="ignore")
     writer.writeheader()
     for row in rows:
@@ -169,6 +178,7 @@ def scatter_matrix(rows: list[dict], table: list[dict], out, within: str | None 
                  + (f"; coefficients within groups of equal {within})" if within else ")"))
     out = Path(out)
     with tbem.atomic_path(out) as tmp:
-        fig.savefig(tmp, dpi=110)
+        fig.savefig(tmp, dpi=110, format=out.suffix.lstrip(".") or "png",
+                    metadata={"Software": f"tbem-wake {__version__}", "Title": f"tbem-wake correlate, {len(rows)} runs"})
     plt.close(fig)
     return out

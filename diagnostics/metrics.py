@@ -45,7 +45,7 @@ def run_metrics(run) -> dict:
     out = {"run": str(run.path), "label": run.label, "C_T": float(run.summary["C_T"]),
            "eta": float(run.summary["eta_hydro"]), "eta_summary": float(run.summary["eta"]),
            "rings": len(analysis.rings), "rings_last_period": len(last), "incomplete_regions": analysis.incomplete,
-           "fragments": analysis.fragments}
+           "fragments": analysis.fragments, "tbem_version": str(run.summary["tbem_version"])}
     if last:
         out.update({
             "circulation": float(np.mean([r.circulation for r in last])) / (U * c),

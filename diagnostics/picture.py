@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from diagnostics.rings import vortex_lines
+from tbem import __version__
 
 #: Camera views: (position direction from the focus, view-up). "paper": the oblique view of the
 #: paper's Figs 9-10, from above and beside the wing, the wake running away from the viewer.
@@ -59,6 +60,9 @@ def _scene(plotter, run, snapshot, *, view: str, clim, title: str | None, lines:
     plotter.camera.zoom(1.15)
     text = title if title is not None else f"{run.label}\nt = {snapshot.t:.3f} s (step {snapshot.step})"
     plotter.add_text(text, position="upper_left", font_size=10, color="black")
+    # The picture records its versions: the run's solver and the diagnostics that drew it.
+    plotter.add_text(f"run: tbem {run.summary.get('tbem_version', '?')}; drawn by tbem-wake {__version__}",
+                     position="lower_left", font_size=7, color="gray")
 
 
 def colour_limits(run) -> tuple[float, float]:

@@ -203,8 +203,12 @@ def open_run(path) -> RunFolder:
         summary = json.loads((path / "summary.json").read_text())
     except (OSError, ValueError) as exc:
         raise RunFolderError(f"{path}/summary.json is not readable JSON: {exc}") from None
-    if "tbem_version" not in summary or "C_T" not in summary:
+    if not isinstance(summary, dict) or "tbem_version" not in summary or "C_T" not in summary:
         raise RunFolderError(f"{path}/summary.json is not a tbem run summary (no tbem_version / C_T): a foreign folder?")
+    bad = [k for k in SUMMARY_NUMBERS if not _finite_number(summary.get(k))]
+    if bad:
+        raise RunFolderError(f"{path}/summary.json lacks finite values of {bad}: not a finished tbem run (a diverged "
+                             "or foreign one?)")
     try:
         with xr.open_dataset(path / "history.nc", engine="h5netcdf") as h:
             history = h.load()
@@ -212,8 +216,40 @@ def open_run(path) -> RunFolder:
             wake = w.load()
     except (OSError, ValueError) as exc:
         raise RunFolderError(f"{path}: history.nc or wake.nc is not a readable NetCDF file: {exc}") from None
-    needed = ("density", "speed", "chord", "frequency", "steps_per_period", "core_radius")
-    lacking = [k for k in needed if k not in wake.attrs]
-    if lacking or "wake_mu" not in wake:
-        raise RunFolderError(f"{path}/wake.nc is not a tbem wake file (lacks {lacking or ['wake_mu']})")
+    # Everything the commands read, checked here: a partial or foreign file is named, not a KeyError later.
+    lacking = [k for k in WAKE_ATTRIBUTES if k not in wake.attrs]
+    lacking += [v for v in WAKE_VARIABLES if v not in wake]
+    if lacking:
+        raise RunFolderError(f"{path}/wake.nc is not a tbem wake file (lacks {lacking})")
+    not_positive = [k for k in WAKE_ATTRIBUTES if not (_finite_number(wake.attrs[k]) and float(wake.attrs[k]) > 0.0)]
+    if not_positive:
+        raise RunFolderError(f"{path}/wake.nc: {not_positive} must be finite numbers > 0, got "
+                             f"{[wake.attrs[k] for k in not_positive]}")
+    if wake.sizes.get("snapshot", 0) == 0:
+        raise RunFolderError(f"{path}/wake.nc holds no saved step (an interrupted run?)")
+    for name in ("wake_mu", "wake_nodes", "body_mu", "body_nodes"):
+        rows = wake["wake_rows"].values.astype(int)
+        for i, values in enumerate(wake[name].values):
+            # The live part, as snapshot() reads it (rows + 1 node rows once a row is shed; NaN padding after).
+            live = (values[: rows[i] + 1] if rows[i] else values[:0]) if name == "wake_nodes" else \
+                values[: rows[i]] if name == "wake_mu" else values
+            if not np.all(np.isfinite(live)):
+                raise RunFolderError(f"{path}/wake.nc: {name} of saved step {int(wake['step'].values[i])} is not "
+                                     "finite (a diverged run?)")
+    missing = [v for v in HISTORY_VARIABLES if v not in history]
+    if missing:
+        raise RunFolderError(f"{path}/history.nc is not a tbem history file (lacks {missing})")
     return RunFolder(path=path, summary=summary, history=history, wake=wake)
+
+
+#: What the diagnostics read from a run folder (checked by :func:`open_run`).
+SUMMARY_NUMBERS = ("C_T", "eta", "eta_hydro")
+WAKE_ATTRIBUTES = ("density", "speed", "chord", "span", "frequency", "steps_per_period", "core_radius", "dt")
+WAKE_VARIABLES = ("step", "t", "wake_rows", "wake_nodes", "wake_mu", "wake_centroid", "wake_vector_area",
+                  "wake_shed_time", "body_nodes", "body_mu", "body_sigma", "body_cp", "body_normal", "body_area",
+                  "h", "hdot", "theta", "thetadot")
+HISTORY_VARIABLES = ("t", "T", "P_in")
+
+
+def _finite_number(value) -> bool:
+    return isinstance(value, (int, float, np.number)) and not isinstance(value, bool) and bool(np.isfinite(value))

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tbem._version import __version__
 from tbem.io.atomic import atomic_path
 
 #: Names a Strouhal axis may carry (its coordinate name, or the case key in its attributes).
@@ -189,7 +190,10 @@ def design_chart(ds, out, *, title: str | None = None, eta_levels=None, eta: str
     paths = []
     for path in (out.with_suffix(".png"), out.with_suffix(".svg")):
         with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=120, format=path.suffix.lstrip("."))
+            made_by = ds.attrs.get("tbem_version", "?")  # the sweep's cases; the chart is drawn by this version
+            fig.savefig(tmp, dpi=120, format=path.suffix.lstrip("."),
+                        metadata={"Title": title or ds.attrs.get("title", ""),
+                                  "Description": f"tbem chart {__version__} from results.nc of tbem {made_by}"})
         paths.append(path)
     plt.close(fig)
     return paths

@@ -70,6 +70,14 @@ def _check_out_dir(out: Path, owned, overwrite: bool) -> list[Path]:
     if out.is_dir():
         if not os.access(out, os.W_OK | os.X_OK):
             raise InputError(f"{name} is invalid: the folder is not writable")
+        # Something else under an output's name would fail only at the end of the run, with the run lost.
+        names, patterns = owned
+        blocked = [n for n in names if (out / n).exists() and not (out / n).is_file()]
+        if patterns and (out / "vtk").exists() and not (out / "vtk").is_dir():
+            blocked.append("vtk (a file; the run writes the folder vtk/)")
+        if blocked:
+            raise InputError(f"{name} is invalid: {', '.join(blocked)} in it would be an output of the run but "
+                             "is not a plain file: remove it, or choose another --out")
         old = existing_outputs(out, owned)
         if old and not overwrite:
             shown = ", ".join(str(p.relative_to(out)) for p in old[:3]) + (f" and {len(old) - 3} more"
@@ -517,12 +525,18 @@ def _run_converge(args) -> int:
                   "(docs/method.md §12.4)")
         for f in FIGURES:
             e = ladder["figures"][f]
-            values = " -> ".join(f"{v:.5g}" for v in e["values"])
-            if e["order"] is None:
+            values = " -> ".join("not finite" if v is None else f"{v:.5g}" for v in e["values"])
+            if e["error"] is None:
+                print(f"    {f:<4} {values}   no estimate: a level's value is not finite")
+                continue
+            if e["order"] is None and e["extrapolated"] is not None:  # an infinite order, written as null
+                tail = "no change along the ladder"
+            elif e["order"] is None:
                 tail = "not monotone: no order; error <= largest change"
             else:
                 tail = f"order {e['order']:.2f}, extrapolated {e['extrapolated']:.5g}"
-            print(f"    {f:<4} {values}   {tail}; error {e['error']:.2g} ({100 * e['relative_error']:.2f}%)")
+            relative = "" if e["relative_error"] is None else f" ({100 * e['relative_error']:.2f}%)"
+            print(f"    {f:<4} {values}   {tail}; error {e['error']:.2g}{relative}")
         for w in ladder["finest_warnings"]:
             if w.startswith("active pitch at"):  # the finest level itself is under-resolved in time
                 print(f"    note: the finest level is under-resolved itself, so no ladder from it converges: {w}")
@@ -532,6 +546,7 @@ def _run_converge(args) -> int:
                   f"under-resolved where the finest level is not, so this ladder's estimate rests on it "
                   f"(--refine ladders upwards): {flag['warnings'][0]}")
     print("  error estimate of the finest run (sum over the ladders): " + ", ".join(
+        f"{f} none" if result['figures'][f]['relative_error_estimate'] is None else
         f"{f} {100 * result['figures'][f]['relative_error_estimate']:.2f}%" for f in FIGURES))
     if args.out is not None:
         print(f"  wrote {record['outputs']['convergence']}")

@@ -64,20 +64,34 @@ class Estimate:
 
     @property
     def relative_error(self) -> float:
-        """error / |f_3|."""
-        return self.error / abs(self.values[-1]) if self.values[-1] else math.inf
+        """error / |f_3| (NaN where the error is; inf for an error on a zero finest value)."""
+        if self.values[-1]:
+            return self.error / abs(self.values[-1])
+        return 0.0 if self.error == 0.0 else math.inf if math.isfinite(self.error) else math.nan
 
     def to_dict(self) -> dict:
-        return {"values": list(self.values), "order": self.order, "extrapolated": self.extrapolated,
-                "error": self.error, "relative_error": self.relative_error}
+        """Plain values for JSON: a non-finite number (a NaN figure, an exact ladder's infinite
+        order, a relative error on a zero value) is written as null, which strict readers accept."""
+        def plain(x):
+            return x if x is None or math.isfinite(x) else None
+
+        return {"values": [plain(v) for v in self.values], "order": plain(self.order),
+                "extrapolated": plain(self.extrapolated), "error": plain(self.error),
+                "relative_error": plain(self.relative_error)}
 
 
 def richardson(values, ratio: float = RATIO) -> Estimate:
-    """Observed order, Richardson limit and error estimate of three values, coarse to fine."""
+    """Observed order, Richardson limit and error estimate of three values, coarse to fine.
+
+    A ladder with a non-finite value has no estimate (order and limit None, error NaN); one that
+    did not change at all is exact (order inf, error 0); one that changed and then stopped is not
+    monotone, and its error is the change (a stall may be a coincidence of the finest two)."""
     f1, f2, f3 = (float(v) for v in values)
+    if not all(math.isfinite(f) for f in (f1, f2, f3)):
+        return Estimate((f1, f2, f3), None, None, math.nan)
     d1, d2 = f2 - f1, f3 - f2
     if d2 == 0.0:
-        return Estimate((f1, f2, f3), None if d1 else math.inf, f3, 0.0)
+        return Estimate((f1, f2, f3), math.inf, f3, 0.0) if d1 == 0.0 else Estimate((f1, f2, f3), None, None, abs(d1))
     q = d1 / d2
     if q > 1.0:
         p = math.log(q) / math.log(ratio)
@@ -173,8 +187,11 @@ def converge(case, *, knobs=KNOBS, refine: bool = False, run=None, progress=None
     out["figures"] = {}
     for f in FIGURES:
         finest = [out["ladders"][k]["figures"][f] for k in knobs]
-        out["figures"][f] = {"error_estimate": sum(e["error"] for e in finest),
-                             "relative_error_estimate": sum(e["relative_error"] for e in finest)}
+        def total(key):  # None (no estimate) if any ladder has none
+            parts = [e[key] for e in finest]
+            return None if any(x is None for x in parts) else sum(parts)
+
+        out["figures"][f] = {"error_estimate": total("error"), "relative_error_estimate": total("relative_error")}
     return out
 
 

@@ -27,6 +27,23 @@ def test_richardson_claims_no_order_when_the_ladder_does_not_converge():
     assert e.order is None and e.extrapolated is None and e.error == pytest.approx(0.02)
     e = richardson([0.30, 0.31, 0.305])  # a sign change
     assert e.order is None and e.error == pytest.approx(0.01)
+    e = richardson([0.30, 0.31, 0.31])  # a change, then a stall: not monotone, the change is the error
+    assert e.order is None and e.extrapolated is None and e.error == pytest.approx(0.01)
+
+
+def test_richardson_of_exact_and_non_finite_ladders_and_their_strict_json():
+    """A ladder that never changes is exact (order inf, error 0); one with a NaN value has no
+    estimate (it is not "converged"); to_dict writes non-finite numbers as null (strict JSON)."""
+    exact = richardson([0.3, 0.3, 0.3])
+    assert exact.order == math.inf and exact.extrapolated == 0.3 and exact.error == 0.0
+    assert exact.to_dict()["order"] is None and exact.to_dict()["extrapolated"] == 0.3
+    for values in ([math.nan, 0.3, 0.3], [0.3, math.inf, 0.3], [0.3, 0.3, math.nan]):
+        e = richardson(values)
+        assert e.order is None and e.extrapolated is None and math.isnan(e.error)
+        json.dumps(e.to_dict(), allow_nan=False)  # no NaN or Infinity in it
+    zero = richardson([0.5, 0.25, 0.0])  # an error on a zero finest value: relative error inf -> null
+    assert zero.relative_error == math.inf and zero.to_dict()["relative_error"] is None
+    json.dumps(zero.to_dict(), allow_nan=False)
 
 
 def test_ladders_coarsen_the_case_and_refuse_what_cannot_be_coarsened():

@@ -284,12 +284,62 @@ def test_cli_rings_balance_compare_correlate(real_run, tmp_path, capsys):
     assert wake_main(["correlate", str(sweep), "--out", str(out)]) == 0
     assert (out / "correlations.csv").read_text().startswith("metric,performance,runs")
     assert (out / "correlations.png").stat().st_size > 10_000
+    assert (out / "wake_metrics.csv").read_text().splitlines()[0].endswith(",tbem_version")
     capsys.readouterr()
-    assert wake_main(["correlate", str(sweep), "--out", str(out), "--within", "heave.strouhal"]) == 0
+    # An earlier correlate's outputs are kept unless --overwrite.
+    assert wake_main(["correlate", str(sweep), "--out", str(out), "--within", "heave.strouhal"]) == 2
+    assert "already holds correlations.csv, wake_metrics.csv, correlations.png: give --overwrite" in capsys.readouterr().err
+    assert wake_main(["correlate", str(sweep), "--out", str(out), "--within", "heave.strouhal", "--overwrite"]) == 0
     assert "within groups of equal heave.strouhal" in capsys.readouterr().out
     assert (out / "correlations.csv").read_text().splitlines()[0].endswith(",groups")
-    assert wake_main(["correlate", str(sweep), "--out", str(out), "--within", "heave.colour"]) == 2
+    assert wake_main(["correlate", str(sweep), "--out", str(out), "--within", "heave.colour", "--overwrite"]) == 2
     assert "'heave.colour'" in capsys.readouterr().err
+    # Each run once: the same folder three times, or a sweep with one of its own runs, is not three samples.
+    assert wake_main(["correlate", str(real_run), str(real_run), str(real_run), "--out", str(tmp_path / "c2")]) == 2
+    assert "needs at least 3 run folders" in capsys.readouterr().err
+    assert wake_main(["correlate", str(sweep), str(sweep / "case0"), "--out", str(tmp_path / "c3"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["runs"] == 3
+
+
+def test_a_partial_foreign_or_non_finite_run_folder_is_named(real_run, tmp_path, capsys):
+    """What the commands read is checked when the folder is opened (exit 2, the file and the item
+    named), not met later as a KeyError; a NaN wake is refused, not turned into 'nan' rings; a
+    picture's file type is checked before anything is drawn."""
+    import xarray as xr
+
+    def broken(name, change):
+        folder = tmp_path / name
+        shutil.copytree(real_run, folder)
+        with xr.open_dataset(folder / "wake.nc", engine="h5netcdf") as w:
+            wake = w.load()
+        change(wake)
+        (folder / "wake.nc").unlink()
+        wake.to_netcdf(folder / "wake.nc", engine="h5netcdf")
+        return folder
+
+    def nan_mu(w):
+        w["wake_mu"].values[-1, 0, 0] = np.nan
+
+    cases = [(broken("no_span", lambda w: w.attrs.pop("span")), "wake.nc is not a tbem wake file (lacks ['span'])"),
+             (broken("zero_f", lambda w: w.attrs.update(frequency=0.0)), "['frequency'] must be finite numbers > 0"),
+             (broken("nan_mu", nan_mu), "wake_mu of saved step 119 is not finite")]
+    no_eta = tmp_path / "no_eta"
+    shutil.copytree(real_run, no_eta)
+    s = json.loads((no_eta / "summary.json").read_text())
+    del s["eta_hydro"]
+    (no_eta / "summary.json").write_text(json.dumps(s))
+    cases.append((no_eta, "summary.json lacks finite values of ['eta_hydro']"))
+    for folder, message in cases:
+        for command in ("rings", "balance"):
+            assert wake_main([command, str(folder)]) == 2
+            err = capsys.readouterr().err
+            assert message in err and "Traceback" not in err, (command, err)
+    for out in ("p.svg", "p", "P.PNG"):
+        assert wake_main(["picture", str(real_run), "--out", str(tmp_path / out)]) == 2
+        assert "is written as one of .png, .jpg" in capsys.readouterr().err
+    assert wake_main(["picture", str(real_run), "--animate", "--out", str(tmp_path / "a.GIF")]) == 2
+    assert "an animation (a .gif" in capsys.readouterr().err
+    assert not any(p.name.startswith(("p", "P", "a.")) for p in tmp_path.iterdir())
 
 
 def test_cli_names_what_is_missing(tmp_path, real_run, capsys):

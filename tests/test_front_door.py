@@ -81,6 +81,19 @@ def test_out_that_is_a_file_or_under_a_file(command, tmp_path, tiny, capsys, mon
     assert a_file.read_text() == "keep"
 
 
+def test_a_folder_under_an_outputs_name_is_refused_before_the_run(tmp_path, tiny, capsys, monkeypatch):
+    """A folder named history.nc (or a file named vtk) would fail only when the finished run is
+    written, with the run lost: it is refused before anything runs."""
+    monkeypatch.setattr(tbem.unsteady.Simulation, "run", lambda *a, **k: pytest.fail("ran before --out was checked"))
+    for name, make in (("history.nc", lambda p: p.mkdir()), ("vtk", lambda p: p.write_text(""))):
+        out = tmp_path / name.replace(".", "_")
+        out.mkdir()
+        make(out / name)
+        assert main(["run", str(tiny), "--out", str(out)]) == 2
+        err = _error(capsys)
+        assert err.startswith(f"tbem: error: --out = {str(out)!r} is invalid: {name}") and "not a plain file" in err
+
+
 # 3 ------------------------------------------------------------------------------------------------
 def test_case_path_that_is_a_folder_or_binary(tmp_path, capsys):
     assert main(["run", str(tmp_path)]) == 2
