@@ -304,7 +304,7 @@ class _PlainProgress:
 
 
 def _run_unsteady(args) -> int:
-    from tbem.io.run_output import RUN_OUTPUTS, RunWriter
+    from tbem.io.run_output import RUN_OUTPUTS, RunWriter, discard_stage, publish, stage_folder
     from tbem.results import summary as make_summary
     from tbem.results import wake_attributes
     from tbem.unsteady import Simulation, SimulationDiverged
@@ -320,8 +320,11 @@ def _run_unsteady(args) -> int:
     _require_run_memory(case)  # Simulation checks again, in its own terms
     _init_backend(args)
     sim = Simulation(case, backend=args.backend)
-    _prepare_out_dir(args.out, old)
-    writer = RunWriter(args.out, vtk_every=vtk_every, num_steps=sim.num_steps, case=case.to_dict(),
+    _prepare_out_dir(args.out, [])
+    # The run is written into a hidden stage inside --out and moved in when it ends: an interrupted
+    # run leaves the old outputs (--overwrite) whole, and never a mix of old and new files.
+    stage = stage_folder(args.out)
+    writer = RunWriter(stage, vtk_every=vtk_every, num_steps=sim.num_steps, case=case.to_dict(),
                        wake_every=args.wake_every, steps_per_period=nsp, wake_attrs=wake_attributes(sim))
     sim.observers.append(writer)
     info = sys.stderr if args.json else sys.stdout
@@ -343,15 +346,25 @@ def _run_unsteady(args) -> int:
                 task = bar.add_task("steps", total=sim.num_steps)
                 sim.run(progress=lambda done, total: bar.update(task, completed=done))
     except KeyboardInterrupt:
-        print(f"tbem: interrupted at step {sim.n} of {sim.num_steps}; no summary written", file=sys.stderr)
+        discard_stage(stage)
+        kept = "; the earlier run's outputs are untouched" if old else ""
+        print(f"tbem: interrupted at step {sim.n} of {sim.num_steps}; no summary written{kept}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except SimulationDiverged as exc:
+        publish(stage, args.out, old)  # the partial snapshots, for a look at what went wrong
         print(f"tbem: run diverged: {exc}", file=sys.stderr)
         print(f"tbem: no summary was written; the partial VTK snapshots in {args.out} are not a result",
               file=sys.stderr)
         return EXIT_FAILED
+    except BaseException:
+        discard_stage(stage)
+        raise
     summary = make_summary(sim)
-    paths = writer.finish(sim, summary)
+    try:
+        paths = publish(stage, args.out, old, paths=writer.finish(sim, summary))
+    except BaseException:
+        discard_stage(stage)
+        raise
     if args.json:
         print(json.dumps({**summary, "outputs": {k: str(v) for k, v in paths.items()}}))
         return EXIT_OK
@@ -695,6 +708,10 @@ def _run_chart(args) -> int:
         raise InputError(f"RESULTS = {str(args.results)!r} is not a readable NetCDF file: {exc}") from None
     if "C_T" not in ds or "eta" not in ds:
         raise InputError(f"RESULTS = {str(args.results)!r} has no C_T and eta: not the results.nc of a tbem sweep")
+    ok = (ds["status"] == "ok").values if "status" in ds else np.ones(ds["C_T"].shape, dtype=bool)
+    if not np.any(ok & np.isfinite(ds["C_T"].values)):
+        raise InputError(f"RESULTS = {str(args.results)!r} has no case with a finite C_T (status ok): nothing to draw; "
+                         "run or resume its sweep first")
     try:
         coarse = time_step_limited(ds)
         paths = design_chart(ds, args.out or args.results.with_suffix(".png"), title=args.title, eta=args.eta,
@@ -730,7 +747,20 @@ def _run_plot(args) -> int:
             ds = ds.load()
     except (OSError, ValueError) as exc:
         raise InputError(f"{history} is not a readable NetCDF file: {exc}") from None
-    out = plot_history(ds, args.out or args.run / "history.png")
+    lacking = [v for v in ("t", "h", "theta", "T", "P_in") if v not in ds] + (
+        ["the tbem_version attribute"] if "tbem_version" not in ds.attrs else [])
+    if lacking:
+        raise InputError(f"{history} is not a tbem history file: it lacks {', '.join(lacking)}")
+    out = args.out or args.run / "history.png"
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if out.suffix.lstrip(".") not in formats:
+        raise InputError(f"--out = {str(out)!r}: the figure's suffix picks its format, one of "
+                         f"{', '.join('.' + f for f in sorted(formats))}")
+    if out.is_dir():
+        raise InputError(f"--out = {str(out)!r} is a folder: give a file name")
+    out = plot_history(ds, out)
     print(f"wrote {out}")
     return EXIT_OK
 

@@ -95,6 +95,14 @@ def test_cli_plot_draws_the_histories_of_a_run(tmp_path):
     assert main(["plot", str(out)]) == 0
     assert (out / "history.png").stat().st_size > 20_000
     assert main(["plot", str(tmp_path / "nowhere")]) == 2
+    # Checked before drawing: the suffix (it picks the format), a folder as --out, a foreign history.nc.
+    for bad in (tmp_path / "h.txt", tmp_path):
+        assert main(["plot", str(out), "--out", str(bad)]) == 2
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    xr.Dataset({"x": ("t", np.zeros(3))}).to_netcdf(foreign / "history.nc", engine="h5netcdf")
+    assert main(["plot", str(foreign)]) == 2
+    assert not (foreign / "history.png").exists() and not (tmp_path / "h.txt").exists()
 
 
 def test_chart_marks_the_points_whose_time_step_the_pitch_law_flags(tmp_path):
@@ -134,3 +142,17 @@ def test_chart_marks_the_points_whose_time_step_the_pitch_law_flags(tmp_path):
     passive = _dataset(*synthetic())
     passive.attrs["base_case"] = json.dumps(Case.from_dict({"pitch": {"law": "passive", "stiffness_over_density": 4.0}}).to_dict())
     assert not time_step_limited(passive).any()
+
+
+def test_chart_of_results_with_no_finite_point_is_refused(tmp_path, capsys):
+    """A results.nc whose cases are all NaN (or none ok) has nothing to draw: exit 2, no empty chart."""
+    S, A = np.meshgrid([0.2, 0.4], [4.0, 8.0], indexing="ij")
+    ds = xr.Dataset({"C_T": (("heave__strouhal", "pitch__a_max_deg"), np.full(S.shape, np.nan)),
+                     "eta": (("heave__strouhal", "pitch__a_max_deg"), np.full(S.shape, np.nan)),
+                     "status": (("heave__strouhal", "pitch__a_max_deg"), np.full(S.shape, "ok"))},
+                    coords={"heave__strouhal": [0.2, 0.4], "pitch__a_max_deg": [4.0, 8.0]})
+    path = tmp_path / "results.nc"
+    ds.to_netcdf(path, engine="h5netcdf")
+    assert main(["chart", str(path)]) == 2
+    assert "has no case with a finite C_T (status ok)" in capsys.readouterr().err
+    assert not (tmp_path / "results.png").exists()

@@ -193,6 +193,24 @@ def test_ctrl_c_during_run(tiny, tmp_path, capsys, monkeypatch):
     assert not (out / "summary.json").exists()
 
 
+def test_ctrl_c_during_an_overwriting_run_leaves_the_earlier_run_whole(tiny, tmp_path, capsys, monkeypatch):
+    """--overwrite replaces the earlier run only when the new one has finished: the run is written
+    into a hidden stage inside --out and moved in at the end, so Ctrl-C leaves the old files, all of
+    them, and no stage behind; the pictures drawn from a run go with it."""
+    out = tmp_path / "out"
+    assert main(["run", str(tiny), "--out", str(out), "--quiet", "--vtk-every", "4"]) == 0
+    (out / "history.png").write_bytes(b"drawn from the earlier run")
+    before = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    _interrupt_at(monkeypatch, 3)
+    assert main(["run", str(tiny), "--out", str(out), "--quiet", "--overwrite", "--vtk-every", "1"]) == 130
+    assert _error(capsys).endswith("no summary written; the earlier run's outputs are untouched")
+    assert {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+    assert [p.name for p in out.iterdir() if p.name.startswith(".")] == []
+    monkeypatch.undo()
+    assert main(["run", str(tiny), "--out", str(out), "--quiet", "--overwrite", "--vtk-every", "0"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["history.nc", "summary.json", "vtk", "wake.nc"]
+
+
 def test_ctrl_c_during_steady(capsys, monkeypatch):
     def interrupted(self, alpha):
         raise KeyboardInterrupt

@@ -19,6 +19,7 @@ refuses to mix runs in one folder unless told to remove them first, ``--overwrit
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -28,8 +29,11 @@ from tbem.io.vtk import write_surface
 from tbem.io.wake_output import WakeRecorder, write_wake
 
 
-#: The files a flapping run owns: names in the output folder, and patterns in its ``vtk/``.
-RUN_OUTPUTS = (("summary.json", "history.nc", "wake.nc"), ("*.vtp", "*.pvd"))
+#: The files a flapping run owns: names in the output folder, and patterns in its ``vtk/``. The
+#: pictures of ``tbem plot`` and ``tbem-wake picture`` are drawn from a run: they go with it.
+RUN_OUTPUTS = (("summary.json", "history.nc", "wake.nc", "history.png", "wake.png", "wake.gif"), ("*.vtp", "*.pvd"))
+#: Prefix of the hidden folder in which ``tbem run`` writes a run before it replaces the old one.
+STAGE_PREFIX = ".tbem-run-"
 #: The files ``tbem steady --out`` owns.
 STEADY_OUTPUTS = (("body.vtp", "summary.json"), ())
 
@@ -51,13 +55,47 @@ def remove_outputs(paths) -> None:
         Path(path).unlink(missing_ok=True)
 
 
+def stage_folder(out_dir) -> Path:
+    """A fresh hidden folder inside ``out_dir`` (created) in which a run writes its outputs until
+    :func:`publish` moves them into ``out_dir``: an interrupted run leaves the old outputs whole."""
+    import tempfile
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return Path(tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=out_dir))
+
+
+def publish(stage, out_dir, old=(), *, paths=None) -> dict:
+    """Replace the outputs ``old`` of an earlier run in ``out_dir`` by what ``stage`` holds, then
+    remove ``stage``; summary.json moves last, so a summary always means a complete run folder.
+    Returns ``paths`` ({name: path in stage}) mapped into ``out_dir``."""
+    stage, out_dir = Path(stage), Path(out_dir)
+    remove_outputs(old)
+    staged = sorted((p for p in stage.rglob("*") if p.is_file()), key=lambda p: p.name == "summary.json")
+    for path in staged:
+        target = out_dir / path.relative_to(stage)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(path, target)
+    discard_stage(stage)
+    return {k: out_dir / Path(v).relative_to(stage) for k, v in (paths or {}).items()}
+
+
+def discard_stage(stage) -> None:
+    """Remove a stage folder and whatever it holds (an interrupted run's outputs)."""
+    import shutil
+
+    shutil.rmtree(stage, ignore_errors=True)
+
+
 def pvd_text(entries: list[tuple[float, str]] | list[tuple[float, str, int]]) -> str:
     """A ParaView collection (.pvd) of (time [s], relative file name[, part]) entries; entries
     with the same time and different parts open as one multi-block data set per time."""
     rows = "\n".join(
         f'    <DataSet timestep="{e[0]:.12g}" group="" part="{e[2] if len(e) > 2 else 0}" file={quoteattr(e[1])}/>'
         for e in entries)
-    return ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">\n'
+    # The index records its writer; the case and the version are in each .vtp's field data.
+    return (f'<?xml version="1.0"?>\n<!-- written by tbem {__version__}; the case is in each data set -->\n'
+            '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">\n'
             f"  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n")
 
 
