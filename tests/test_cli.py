@@ -16,8 +16,15 @@ def test_steady_json(capsys):
     for key in ("CL", "CDi", "CM", "panels"):
         assert key in out
     assert out["panels"] == 2 * 8 * 8
-    assert out["CL"] > 0 and out["tbem_version"] == __version__
+    assert out["tbem_version"] == __version__
     assert out["case"]["span_over_chord"] == 4.0
+    # The command's numbers are the solver's: the regression pin of the same wing (tests/regression_cases.py
+    # steady(), SteadySolver on rectangular_wing(4, 1, 8, 8) at 5 deg), to the pins' 1e-9.
+    from pathlib import Path
+
+    pin = json.loads((Path(__file__).parent / "data" / "regression" / "steady.json").read_text())
+    for key in ("CL", "CDi", "CM"):
+        assert out[key] == pytest.approx(pin[key], rel=1e-9), key
 
 
 def test_steady_table_and_vtk(tmp_path, capsys):

@@ -302,8 +302,10 @@ def test_cored_source_velocity_is_bounded_on_an_edge_and_exact_away_from_it(kern
     bare = np.linalg.norm(k.source_velocity(pts, panel, [1.0]), axis=1)
     cored = np.linalg.norm(k.source_velocity(pts, panel, [1.0], core=VortexCore(0.05)), axis=1)
     steps = np.diff(bare)
-    np.testing.assert_allclose(steps, steps[0], rtol=0.02)  # equal steps per factor 100: logarithmic
-    assert steps[0] > 0.05
+    # Equal steps per factor 100, of the 2-D edge's size: a unit source sheet's in-plane velocity
+    # beside a straight edge is (1 / 2 pi) ln(1 / d) + const, so each step is ln(100) / (2 pi) = 0.7329
+    # (measured 0.7318, 0.7329: the first carries the O(d) terms of the finite panel).
+    np.testing.assert_allclose(steps, np.log(100.0) / (2.0 * np.pi), rtol=0.005)
     assert abs(cored[2] - cored[1]) < 1e-3 * steps[0]  # has its limit (changes like r / r_c)
     far = np.array([[2.0, 1.0, 0.5], [-0.7, 0.3, -1.1]])
     bare = k.source_velocity(far, panel, [1.0])

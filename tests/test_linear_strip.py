@@ -31,15 +31,16 @@ def test_unmerged_equals_the_sub_row_sum(kernels, newest):
 
 
 def test_merging_moves_the_influence_by_what_was_measured(kernels, newest):
-    """STRIP_MERGE = 0.1: 2.4e-6 (TE weight) and 2.8e-5 (far-edge weight) of the largest values on
-    N_c 24, N_s 48 with the blended merge of tbem 0.2.6 (1.7e-6 and 3.2e-5 with the hard switch
-    before); the merged part uses two-point Gauss in s, so the change is mostly the constant
-    sub-rows' own error, and halving the ratio does not halve it (1.5e-6 / 1.8e-5 at 0.05)."""
+    """STRIP_MERGE = 0.1: 2.39e-6 (TE weight) and 2.83e-5 (far-edge weight) of the largest values on
+    this fixture (N_c 24, N_s 24, step 25) with the blended merge of tbem 0.2.6 (1.7e-6 and 3.2e-5
+    with the hard switch before); the merged part uses two-point Gauss in s, so the change is mostly
+    the constant sub-rows' own error, and halving the ratio does not halve it (1.5e-6 / 1.8e-5 at
+    0.05). The bounds are 1.6x the measured values: the run is deterministic."""
     sim, state, receivers = newest
     k = kernels["taichi"]
     exact = k.linear_strip_potential(receivers, *sim.newest_edges(state), sim.subrow_edges)
     merged = k.linear_strip_potential(receivers, *sim.newest_edges(state), sim.subrow_edges, eta=STRIP_MERGE)
-    for a, b, bound in zip(merged, exact, (1e-5, 1e-4)):
+    for a, b, bound in zip(merged, exact, (4e-6, 4.5e-5)):
         assert np.max(np.abs(a - b)) / np.max(np.abs(b)) < bound
 
 

@@ -47,13 +47,17 @@ def test_explicit_coupling_diverges_for_a_light_wing_and_says_so():
 def test_added_inertia_scheme_runs_the_light_wing():
     """The staggered added-inertia coupling runs I_a / I ~ 11 (measured at N_c 6: stable from 20
     steps a period, amplitude 29.6 / 27.2 / 26.6 deg at 20 / 40 / 80; the plain one-step lag
-    diverged at 20 steps)."""
+    diverged at 20 steps), and follows the strong coupling on the same case: at 40 steps its theta(t)
+    is within 4.5% of the amplitude of the strong one's (measured 3.55%, amplitudes 27.15 and 26.54
+    deg; its lag is first order, docs/method.md §11.5), and its last two periods repeat to 0.16%."""
     sim, theta = theta_history(passive_case(steps_per_period=40, shell_thickness=0.01, periods=3,
                                             coupling="added-inertia"))
-    assert np.all(np.isfinite(theta)) and np.max(np.abs(theta)) < np.radians(60)
+    _, strong = theta_history(passive_case(steps_per_period=40, shell_thickness=0.01, periods=3, coupling="strong"))
     nsp = sim.case.numerics.steps_per_period
-    # Periodic response: the last two periods nearly repeat.
-    assert np.max(np.abs(theta[-nsp:] - theta[-2 * nsp:-nsp])) < 0.05 * np.max(np.abs(theta[-nsp:]))
+    amplitude = np.max(np.abs(strong[-nsp:]))
+    assert np.max(np.abs(theta[-nsp:] - strong[-nsp:])) < 0.045 * amplitude
+    # Periodic response: the last two periods repeat.
+    assert np.max(np.abs(theta[-nsp:] - theta[-2 * nsp:-nsp])) < 0.005 * np.max(np.abs(theta[-nsp:]))
 
 
 def test_the_staggered_couplings_converge_to_the_strong_one_at_their_orders_on_a_heavy_wing():

@@ -35,7 +35,9 @@ def solve_sphere(kernels, n_lon, n_lat, rotation=None, speed=1.0):
 def test_sphere_cp_about_1000_panels(kernels):
     surface, cp_error, mu_error = solve_sphere(kernels, 40, 24, POLES_ON_FLOW_AXIS)
     assert surface.num_panels == 960
-    assert cp_error <= 0.02  # measured 6.9e-3
+    # Measured 6.9e-3; the next coarser mesh (240 panels) gives 0.0195, so a lost halving of accuracy fails
+    # (the error is O(h²) and the run deterministic: 30% of margin).
+    assert cp_error < 9e-3
     assert mu_error < 2e-3  # measured 1.2e-3 (mu = U x / 2)
 
 

@@ -217,8 +217,9 @@ def test_a_record_of_another_shape_reads_as_missing(tmp_path):
                 {"hash": digest, "status": "failed", "figures": {}, "error": 3}):
         record_path(tmp_path, digest).write_text(json.dumps(bad))
         assert read_record(tmp_path, digest) is None
-    record_path(tmp_path, digest).write_text(json.dumps({"hash": digest, "status": "ok", "figures": {}, "error": None}))
-    assert read_record(tmp_path, digest) is not None
+    good = {"hash": digest, "status": "ok", "figures": {}, "error": None}
+    record_path(tmp_path, digest).write_text(json.dumps(good))
+    assert read_record(tmp_path, digest) == good
 
 
 def test_an_optional_key_set_to_its_default_is_the_same_case():

@@ -100,30 +100,46 @@ def test_kelvin_potential_jump_across_the_rolled_up_wake(free_run, kernels):
     assert np.max(np.abs(jump(off, 1e-3))) < 1e-6 * scale
 
 
-def test_free_wake_keeps_mirror_symmetry(free_run):
-    sim, _ = free_run
+def test_free_wake_keeps_mirror_symmetry():
+    """The full solve (mid_span_symmetry off: no mirror imposed) stays mirror-symmetric about mid-span
+    through a free-wake run. Only round-off breaks it, grown by the roll-up: measured 1.5e-8 of
+    max |mu| and 4.7e-6 m in the wake nodes after 40 steps here, 1.2e-10 in side force over thrust
+    (2.2e-5 at 24 x 48, docs/method.md §11.4). A kernel or a convection that is not mirror-equivariant
+    breaks it at the level of the physics, 1e-3 and more. (The default half solve mirrors its
+    unknowns by construction, so it could not fail this test.)"""
+    sim = Simulation(small_case("free", mid_span_symmetry="off"))
+    assert sim.mirror is None
+    sim.run()
     mu = sim.body.surface.grid(sim.last.mu)
-    assert np.max(np.abs(mu - mu[:, ::-1])) < 1e-9 * np.max(np.abs(mu))
+    assert np.max(np.abs(mu - mu[:, ::-1])) < 1e-6 * np.max(np.abs(mu))
     nodes = sim.wake.active_nodes
     mirrored = nodes[:, ::-1] * np.array([1.0, 1.0, -1.0])
-    assert np.max(np.abs(nodes - mirrored)) < 1e-9
+    assert np.max(np.abs(nodes - mirrored)) < 1e-4 * sim.body.span
     s = summary(sim)
-    assert abs(s["side_force_mean"]) < 1e-9 * abs(s["thrust_mean"])
+    assert abs(s["side_force_mean"]) < 1e-8 * abs(s["thrust_mean"])
 
 
 def test_half_period_antisymmetry_prescribed_wake():
-    """F_y(t + T/2) = -F_y(t) and T(t + T/2) = T(t) once periodic (3rd period of 3)."""
+    """F_y(t + T/2) = -F_y(t) and T(t + T/2) = T(t) once periodic. What breaks it is the start: the
+    starting vortex's influence, which decays as it convects away, so the residual must fall from
+    period 2 to period 3. Measured (N_c 6, N_s 8, 20 steps): F_y 3.8e-4 then 1.1e-4 of max |F_y|,
+    T 3.0e-3 then 6.7e-4 of max |T|; the mean thrust's period-to-period change 1.4e-3."""
     sim = Simulation(small_case("prescribed", periods=3))
     sim.run()
     nsp = sim.case.numerics.steps_per_period
     fy = sim.history["force"][:, 1]
     fx = sim.history["force"][:, 0]
-    a, b = slice(2 * nsp, 2 * nsp + nsp // 2), slice(2 * nsp + nsp // 2, 3 * nsp)
-    scale = np.max(np.abs(fy[2 * nsp:]))
-    assert np.max(np.abs(fy[a] + fy[b])) < 0.01 * scale
-    assert np.max(np.abs(fx[a] - fx[b])) < 0.01 * np.max(np.abs(fx[2 * nsp:]))
+
+    def residuals(p):
+        a, b = slice(p * nsp, p * nsp + nsp // 2), slice(p * nsp + nsp // 2, (p + 1) * nsp)
+        return (np.max(np.abs(fy[a] + fy[b])) / np.max(np.abs(fy[p * nsp:(p + 1) * nsp])),
+                np.max(np.abs(fx[a] - fx[b])) / np.max(np.abs(fx[p * nsp:(p + 1) * nsp])))
+
+    (fy2, fx2), (fy3, fx3) = residuals(1), residuals(2)
+    assert fy3 < 3e-4 and fx3 < 2e-3
+    assert fy3 < 0.5 * fy2 and fx3 < 0.5 * fx2  # the start's trace decays
     s = summary(sim)
-    assert s["periodicity_error"] < 0.01 and s["eta"] > 0
+    assert s["periodicity_error"] < 3e-3
     # N_c = 6 is far too coarse for the pressure thrust (docs/method.md §12.1): the summary says so.
     assert any("chordwise" in w for w in s["warnings"])
 

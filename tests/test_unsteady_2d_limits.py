@@ -71,8 +71,10 @@ def test_harmonic_lift_matches_theodorsen(h0, theta0_deg):
     iw, half = 1j * w, CHORD / 2
     theory = (np.pi * RHO * half**2 * (-(iw**2) * h_hat + U * iw * th_hat + half / 2 * iw**2 * th_hat)
               + 2 * np.pi * RHO * U * half * theodorsen_c(k) * (-iw * h_hat + U * th_hat + half * iw * th_hat))
-    assert abs(bem) / abs(theory) == pytest.approx(1.0, abs=0.05)
-    assert abs(np.degrees(np.angle(bem / theory))) < 4.0
+    # One-sided: the thick section's circulatory lift exceeds the plate's (+10%), the finite span takes
+    # a few % off; measured 1.045 / 1.036. Phase measured -0.63 / +0.33 deg.
+    assert 1.0 < abs(bem) / abs(theory) < 1.05
+    assert abs(np.degrees(np.angle(bem / theory))) < 1.5
 
 
 def test_plunge_thrust_and_efficiency_match_garrick():
@@ -140,8 +142,8 @@ def test_pitch_moment_and_power_match_theodorsen():
     mean pitch power is <P_pitch> = -<M_theta thetadot> = pi rho b³ U <thetadot²>: the quarter-chord
     pitch damping that makes the active law's pitch power. Measured at N_c = 32, s/c = 20, k = 0.5,
     theta0 = 2 deg: amplitude ratio 1.038, phase -1.0 deg, mean power ratio 1.042 (the thick
-    section's added inertia and damping exceed the flat plate's). Tolerances 5% and 4 deg, as for
-    the lift."""
+    section's added inertia and damping exceed the flat plate's). Tolerances: above 1 and within 5%,
+    and 1.5 deg."""
     k, nc, spp, ns = 0.5, 32, 40, 16
     case = harmonic_case(k, 1e-6, 2.0, nc, spp=spp)  # the heave only sets the frequency here
     sim = Simulation(case)
@@ -156,6 +158,8 @@ def test_pitch_moment_and_power_match_theodorsen():
     ratio = np.hypot(*bem) / np.hypot(*ref)
     phase = np.degrees(np.angle((bem[0] - 1j * bem[1]) / (ref[0] - 1j * ref[1])))
     power_ratio = np.mean(-m * thd) / (np.pi * RHO * b**3 * U * np.mean(thd**2))
-    assert ratio == pytest.approx(1.0, abs=0.05), ratio
-    assert abs(phase) < 4.0, phase
-    assert power_ratio == pytest.approx(1.0, abs=0.05), power_ratio
+    # One-sided, within the 5% the issue asks: the thick section's added inertia and damping exceed the
+    # plate's (measured 1.038 and 1.042); phase measured -1.0 deg.
+    assert 1.0 < ratio < 1.05, ratio
+    assert abs(phase) < 1.5, phase
+    assert 1.0 < power_ratio < 1.05, power_ratio

@@ -73,11 +73,26 @@ def test_passive_summary_reports_both_powers_and_the_structure():
     assert s["eta"] == pytest.approx(np.mean(-f[:, 0]) * sim.speed / np.mean(-f[:, 1] * h["hdot"][last]), rel=1e-12)
     assert s["eta_definition"].startswith("heave power") and s["eta"] != s["eta_hydro"]
     p = s["pitch"]
-    for key in ("K_star", "I_star", "omega_n_over_omega", "damping_ratio_in_water", "shell_mass",
-                "spring_power_mean", "damper_power_mean", "pitch_power_mean", "added_inertia_bem"):
-        assert np.isfinite(p[key])
-    assert p["damping_ratio_in_water"] < 1.0  # critically damped in air, underdamped in water
+    # The structure from the case's own numbers: K = (K/rho) rho, the aluminium shell of t_sh = 0.01 c,
+    # critical damping on the structural inertia (paper eq. 5), the BEM added inertia.
+    from tbem.structure import shell_properties
+
+    case = sim.case
+    rho, U, c, span = case.flow.density, case.flow.speed, case.wing.chord, case.wing.span
+    K = 4.0 * rho
+    shell = shell_properties(case.wing.section, c, span, 0.01 * c, case.wing.pitch_axis)
+    I, I_a = shell.inertia, sim.added_inertia()
+    assert p["added_inertia_bem"] == pytest.approx(I_a, rel=1e-12)
+    assert p["shell_mass"] == pytest.approx(shell.mass, rel=1e-12)
+    assert p["K_star"] == pytest.approx(K / (rho * U**2 * c**2 * span), rel=1e-12)
+    assert p["I_star"] == pytest.approx(I / (rho * c**4 * span), rel=1e-12)
+    assert p["omega_n_over_omega"] == pytest.approx(np.sqrt(K / (I + I_a)) / (2 * np.pi * case.frequency), rel=1e-12)
+    # Critically damped in air (zeta = 1 on I), underdamped in water: zeta_water = sqrt(I / (I + I_a)).
+    assert p["damping_ratio_in_water"] == pytest.approx(np.sqrt(I / (I + I_a)), rel=1e-12)
     assert abs(p["spring_power_mean"]) < 1e-3 * p["damper_power_mean"]  # periodic: <K theta thetadot> = 0
+    # The pitch-energy balance of the strong coupling, <M_theta thetadot> = <C thetadot²> + <K theta thetadot>
+    # (the inertia's mean work vanishes over a period): measured 1.5e-5 relative at 40 steps.
+    assert p["pitch_power_mean"] == pytest.approx(p["damper_power_mean"] + p["spring_power_mean"], rel=1e-4)
 
 
 def test_heave_series_reproduces_the_sinusoid(tmp_path):
