@@ -200,9 +200,10 @@ def test_two_rings_per_period_on_a_real_run(real_run):
     assert all(a.sign == -b.sign for a, b in zip(rings, rings[1:]))
     for r in rings:
         assert abs((r.rows[1] - r.rows[0] + 1) - nsp / 2) <= 2  # half a period of shed rows
-    # Rings of one sign are a wavelength apart, about U / f (the sheet convects at about U).
+    # Rings of one sign are a wavelength apart, a little more than U / f: a thrust wake's rings ride
+    # its jet, faster than U (measured lambda f / U = 1.032).
     lam = analysis.wavelength * (1.0 / run.period) / run.speed
-    assert 0.9 < lam < 1.15
+    assert 1.0 < lam < 1.07
     # every 10th step, the step one period before the last (the balances need it) and the last
     assert run.steps() == [0, 10, 20, 30, 40, 50, 60, 70, 79, 80, 90, 100, 110, 119]
 

@@ -3,6 +3,7 @@ form runs end to end on 2 cores, chart included (issue: studies)."""
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from tbem.cli import main
@@ -66,10 +67,14 @@ def test_a_charts_mesh_error_sweep_runs_and_is_read_as_error_bars(name, tmp_path
     (row,) = json.loads(done.stdout)
     assert row["status"] == "ok" and len(row["C_T"]["values"]) == 3
     e = row["C_T"]
+    v = e["values"]
     if e["order"] is not None:  # the limit and the level's distance follow from the three values
-        v = e["values"]
+        assert e["order"] == pytest.approx(np.log((v[1] - v[0]) / (v[2] - v[1])) / np.log(2))
         assert e["extrapolated"] == pytest.approx(v[2] + (v[2] - v[1]) / (2 ** e["order"] - 1))
         assert e["level_above_limit"] == pytest.approx(v[1] / e["extrapolated"] - 1)
+    else:  # not monotone: no limit, and the error is the largest change
+        assert e["extrapolated"] is None and e["level_above_limit"] is None
+        assert e["error_of_finest"] == pytest.approx(max(abs(v[1] - v[0]), abs(v[2] - v[1])) / abs(v[2]))
     missing = subprocess.run([sys.executable, str(studies / "mesh_error.py"), str(tmp_path / "none")],
                              capture_output=True, text=True, timeout=120)
     assert missing.returncode == 2 and "does not exist" in missing.stderr
