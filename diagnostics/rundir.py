@@ -227,8 +227,8 @@ def open_run(path) -> RunFolder:
                              f"{[wake.attrs[k] for k in not_positive]}")
     if wake.sizes.get("snapshot", 0) == 0:
         raise RunFolderError(f"{path}/wake.nc holds no saved step (an interrupted run?)")
+    rows = wake["wake_rows"].values.astype(int)
     for name in ("wake_mu", "wake_nodes", "body_mu", "body_nodes"):
-        rows = wake["wake_rows"].values.astype(int)
         for i, values in enumerate(wake[name].values):
             # The live part, as snapshot() reads it (rows + 1 node rows once a row is shed; NaN padding after).
             live = (values[: rows[i] + 1] if rows[i] else values[:0]) if name == "wake_nodes" else \

@@ -171,14 +171,15 @@ def _check_same_sweep(sweep: Sweep, out: Path, replace: bool) -> None:
         held = held if isinstance(held, dict) and isinstance(held.get("cases"), list) else None
     except (OSError, ValueError):
         held = None
-    if held is not None and (held.get("title") != sweep.title or sorted(held["cases"]) != hashes) and not replace:
+    same = held is not None and held.get("title") == sweep.title and sorted(held["cases"]) == hashes
+    if held is not None and not same and not replace:
         shared = len(set(held["cases"]) & set(hashes))
         raise InputError(
             f"out = {str(out)!r} holds another sweep: {held.get('title')!r} ({len(held['cases'])} cases, from "
             f"{held.get('file')}), while this one is {sweep.title!r} ({len(hashes)} cases{', quick' if sweep.quick else ''}, "
             f"{shared} of them in common). Choose another folder, or replace it (tbem sweep --replace-sweep): "
             "results.nc is then rebuilt for this sweep, and the records of both stay in cases/")
-    if held is None or held.get("title") != sweep.title or sorted(held["cases"]) != hashes:
+    if not same:
         write_json(path, {"title": sweep.title, "file": str(sweep.path) if sweep.path else None,
                           "quick": sweep.quick, "tbem_version": __version__, "cases": hashes})
 
