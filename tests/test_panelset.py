@@ -1,6 +1,6 @@
 """PanelSet geometry: the component-row arithmetic of ``PanelSet.from_corners`` is bitwise the
-row-wise (N, 3) arithmetic it replaced, and the cached per-grid tree layout builds the same forest
-in any grid order.
+row-wise (N, 3) arithmetic it replaced, the cached per-grid tree layout builds the same forest
+in any grid order, and a growing grid's tables are not cached.
 
 Why bitwise: a free wake amplifies round-off (a relative change of 1e-13 in the cluster moments
 moves the starting vortex's nodes by up to 0.9 m after 120 steps, docs/method.md §10.4), so a
@@ -13,6 +13,7 @@ import pytest
 
 from panel_samples import random_panels
 from tbem.kernels import PanelSet
+from tbem.kernels import tree as tree_module
 from tbem.kernels.tree import NODE_END, NODE_LEAF, NODE_SKIP, NODE_START, PanelTree, _grid_layout
 from tbem.wake import sheet_corners
 
@@ -112,3 +113,38 @@ def test_cached_grid_layouts_build_the_same_forest_in_any_order():
     layout = _grid_layout(7, 7, 4)
     assert all(not array.flags.writeable for array in layout)
     assert _grid_layout(7, 7, 4) is layout
+
+
+def _tree_arrays(t):
+    return [t.perm, t.nodes, t.geometry, t.depth, t.parent, t.near, t.leaf_nodes, t.leaf_edges]
+
+
+def test_a_growing_grid_leaves_nothing_in_the_shape_caches():
+    """The wake's frozen grid is a row longer at every step, so its shape never recurs: its tables
+    are built for the one tree and not cached (0.2.9 kept up to 256 of them, O(N) each: 73 MiB of a
+    320-step run's 270 MiB peak). A shape that recurs (the body, the newest panel, the near rows)
+    is cached from its second build on, and the tree is the same, bitwise, either way."""
+    cols, leaf = 5, 4
+    tree_module._seen_shapes.clear()
+    for cache in (tree_module._grid_tree, tree_module._grid_layout, tree_module._grid_segments):
+        cache.cache_clear()
+    steady = PanelSet.from_corners(sheet_corners(rolled_nodes(3, cols)))  # a (3 x 5) grid every "step"
+    first = PanelTree.build(steady, [(3, cols)], leaf_size=leaf)
+    for rows in range(2, 40):  # the growing wake beside it, one row more a step
+        wake = PanelSet.from_corners(sheet_corners(rolled_nodes(rows, cols)))
+        both = PanelSet.concatenate([steady, wake])
+        PanelTree.build(both, [(3, cols), (rows, cols)], leaf_size=leaf)
+    info = tree_module._grid_layout.cache_info()
+    assert info.currsize == 1 and info.hits == 38  # the steady grid, from its second build on
+    assert tree_module._grid_tree.cache_info().currsize == 1
+    assert tree_module._grid_segments.cache_info().currsize == 1
+    again = PanelTree.build(steady, [(3, cols)], leaf_size=leaf)  # from the caches
+    for x, y in zip(_tree_arrays(first), _tree_arrays(again)):
+        assert np.array_equal(x, y)
+    # A growing grid's tables, built uncached, are the cached ones bitwise.
+    grown = PanelSet.from_corners(sheet_corners(rolled_nodes(39, cols)))
+    fresh = PanelTree.build(grown, [(39, cols)], leaf_size=leaf)
+    recurring = PanelTree.build(grown, [(39, cols)], leaf_size=leaf)
+    assert tree_module._grid_layout.cache_info().currsize == 2
+    for x, y in zip(_tree_arrays(fresh), _tree_arrays(recurring)):
+        assert np.array_equal(x, y)

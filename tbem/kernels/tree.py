@@ -27,6 +27,7 @@ truncation error of a cluster falls like theta³.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
 
@@ -83,13 +84,11 @@ def check_leaf_size(leaf_size) -> int:
     return int(leaf_size)
 
 
-@lru_cache(maxsize=256)
-def _grid_tree(rows: int, cols: int, leaf_size: int):
+def _build_grid_tree(rows: int, cols: int, leaf_size: int):
     """Pre-order nodes of one (rows x cols) grid, bisected in index space.
 
-    Returns (r0, r1, c0, c1, depth, parent) arrays in pre-order (parent -1 for the root), read-only:
-    the topology depends on the shape alone, so it is cached (the body, the newest panel and the
-    near rows keep their shapes for a whole run).
+    Returns (r0, r1, c0, c1, depth, parent) arrays in pre-order (parent -1 for the root), read-only.
+    The topology depends on the shape alone (:func:`_grid_tree` caches it for shapes that recur).
     """
     lv = [dict(r0=np.array([0]), r1=np.array([rows]), c0=np.array([0]), c1=np.array([cols]),
                code=np.array([0], dtype=np.int64), parent=np.array([-1]))]
@@ -127,17 +126,15 @@ def _grid_tree(rows: int, cols: int, leaf_size: int):
     return out
 
 
-@lru_cache(maxsize=64)
-def _grid_layout(rows: int, cols: int, leaf_size: int):
-    """The node table of one (rows x cols) grid with grid-local indices, from its :func:`_grid_tree`:
-    (start, end, skip, leaf, depth, parent, perm), read-only.
+def _build_grid_layout(topology, cols: int, leaf_size: int):
+    """The node table of one grid of ``cols`` columns with grid-local indices, from its topology
+    (:func:`_build_grid_tree`): (start, end, skip, leaf, depth, parent, perm), read-only.
 
     ``start:end`` is each node's range of ``perm``, the grid's panels (row-major index) leaf by
     leaf, each leaf block row-major; ``skip`` the next node outside its subtree. Like the topology,
-    it depends on the shape alone: a step's sheets keep their shapes (the body, the newest panel's
-    and the near rows' sub-rows), all but the growing wake grid, so it is computed once a run.
+    it depends on the shape alone (:func:`_grid_layout` caches it for shapes that recur).
     """
-    r0, r1, c0, c1, depth, parent = _grid_tree(rows, cols, leaf_size)
+    r0, r1, c0, c1, depth, parent = topology
     count = (r1 - r0) * (c1 - c0)
     leaf = count <= leaf_size
     size = np.ones(r0.size, dtype=np.int64)
@@ -254,14 +251,15 @@ def _block_segments(h: int, w: int, cell: int):
     return np.array(node_panel), np.array(node_corner), np.array(edges, dtype=np.int64).T
 
 
-@lru_cache(maxsize=32)  # the body's, the newest panel's and the near rows' grids; the growing wake grid misses
-def _grid_segments(rows: int, cols: int, leaf_size: int, cell: int):
-    """The segment tables of one (rows x cols) grid whose panels share their corners in the order
+def _build_grid_segments(topology, cols: int, leaf_size: int, cell: int):
+    """The segment tables of one grid of ``cols`` columns, of topology ``topology``
+    (:func:`_build_grid_tree`), whose panels share their corners in the order
     ``CELL_ORDERS[cell]``: ``(counts, leaf_nodes, leaf_edges)`` with panel indices local to the grid
     (row-major) and every leaf's nodes and segments consecutive, in pre-order; ``counts`` (2,
     n_nodes) holds each node's number of leaf nodes and segments (0 for a node summed ring by ring).
-    The topology depends on the shape alone, so it is cached (read-only arrays)."""
-    r0, r1, c0, c1, _, _ = _grid_tree(rows, cols, leaf_size)
+    They depend on the shape alone (:func:`_grid_segments` caches them for shapes that recur;
+    read-only arrays)."""
+    r0, r1, c0, c1, _, _ = topology
     h, w = r1 - r0, c1 - c0
     fits = (h * w <= leaf_size) & ((h + 1) * (w + 1) <= MAX_LEAF_NODES)  # the leaves that fit
     counts = np.zeros((2, r0.size), dtype=np.int64)
@@ -295,6 +293,78 @@ def _grid_segments(rows: int, cols: int, leaf_size: int, cell: int):
     return counts, leaf_nodes, leaf_edges
 
 
+#: Entries of each shape cache below. Only shapes that recur enter them (:class:`_GridTables`):
+#: a run's body, newest panel and near rows (a few shapes with the default wake_resolution of 10,
+#: about 20 at its largest, 64), and, in a process that runs several cases of one mesh, the wake
+#: shapes of the cases before. Each entry is O(N) of its grid.
+SHAPE_CACHE_ENTRIES = 32
+#: Grid shapes that earlier builds named, most recent last (keys only, a few bytes each).
+SEEN_SHAPES_ENTRIES = 4096
+
+
+@lru_cache(maxsize=SHAPE_CACHE_ENTRIES)
+def _grid_tree(rows: int, cols: int, leaf_size: int):
+    """:func:`_build_grid_tree`, cached (read-only arrays)."""
+    return _build_grid_tree(rows, cols, leaf_size)
+
+
+@lru_cache(maxsize=SHAPE_CACHE_ENTRIES)
+def _grid_layout(rows: int, cols: int, leaf_size: int):
+    """:func:`_build_grid_layout` of the (rows x cols) grid, cached (read-only arrays)."""
+    return _build_grid_layout(_grid_tree(rows, cols, leaf_size), cols, leaf_size)
+
+
+@lru_cache(maxsize=SHAPE_CACHE_ENTRIES)
+def _grid_segments(rows: int, cols: int, leaf_size: int, cell: int):
+    """:func:`_build_grid_segments` of the (rows x cols) grid, cached (read-only arrays)."""
+    return _build_grid_segments(_grid_tree(rows, cols, leaf_size), cols, leaf_size, cell)
+
+
+_seen_shapes: OrderedDict = OrderedDict()
+
+
+class _GridTables:
+    """The tables of one (rows x cols) grid that depend on its shape alone, for one tree build.
+
+    A shape that an earlier build named takes them from the shape caches; a new one computes
+    them once for this build and leaves nothing behind. The wake's frozen grid is a row longer at
+    every step, so its shape never comes back: cached, every step's tables stayed in memory until
+    the caches evicted them (up to 256 topologies of the run's growing wake, 0.2.9), O(N) each, for
+    nothing. The body, the newest panel and the near rows keep their shapes, and hit the caches
+    from their second build on. Either way the tables are the same arrays, bitwise.
+    """
+
+    def __init__(self, rows: int, cols: int, leaf_size: int) -> None:
+        self.rows, self.cols, self.leaf_size = rows, cols, leaf_size
+        key = (rows, cols, leaf_size)
+        self.recurring = key in _seen_shapes
+        _seen_shapes[key] = None
+        _seen_shapes.move_to_end(key)
+        while len(_seen_shapes) > SEEN_SHAPES_ENTRIES:
+            _seen_shapes.popitem(last=False)
+        self._topology = None
+
+    def topology(self):
+        """(r0, r1, c0, c1, depth, parent): :func:`_build_grid_tree`."""
+        if self.recurring:
+            return _grid_tree(self.rows, self.cols, self.leaf_size)
+        if self._topology is None:
+            self._topology = _build_grid_tree(self.rows, self.cols, self.leaf_size)
+        return self._topology
+
+    def layout(self):
+        """(start, end, skip, leaf, depth, parent, perm): :func:`_build_grid_layout`."""
+        if self.recurring:
+            return _grid_layout(self.rows, self.cols, self.leaf_size)
+        return _build_grid_layout(self.topology(), self.cols, self.leaf_size)
+
+    def segments(self, cell: int):
+        """(counts, leaf_nodes, leaf_edges): :func:`_build_grid_segments`."""
+        if self.recurring:
+            return _grid_segments(self.rows, self.cols, self.leaf_size, cell)
+        return _build_grid_segments(self.topology(), self.cols, self.leaf_size, cell)
+
+
 def _shift_segments(leaf_nodes: np.ndarray, leaf_edges: np.ndarray, base: int):
     """Copies of segment tables (int64) whose panel indices are moved by ``base`` (where their
     panels start in a larger panel set); an absent panel Q stays -1."""
@@ -305,17 +375,18 @@ def _shift_segments(leaf_nodes: np.ndarray, leaf_edges: np.ndarray, base: int):
     return leaf_nodes, leaf_edges
 
 
-def _leaf_segments(panels: PanelSet, grids, leaf_size: int):
+def _leaf_segments(panels: PanelSet, grids, tables):
     """The near-field table and the leaves' segment tables of a forest over ``grids`` (see
-    :class:`PanelTree`): each grid's cached tables, offset to the forest, where its panels share
-    their corners; its nodes summed ring by ring where they do not."""
+    :class:`PanelTree`), from each grid's :class:`_GridTables` ``tables``: its segment tables, offset
+    to the forest, where its panels share their corners; its nodes summed ring by ring where they
+    do not."""
     counts, nodes, edges, base = [], [], [], 0
-    for rows, cols in grids:
+    for (rows, cols), table in zip(grids, tables):
         cell = grid_cell_order(panels.corners[base:base + rows * cols].reshape(rows, cols, 4, 3))
         if cell is None:
-            counts.append(np.zeros((2, _grid_tree(rows, cols, leaf_size)[0].size), dtype=np.int64))
+            counts.append(np.zeros((2, table.topology()[0].size), dtype=np.int64))
         else:
-            c, n, e = _grid_segments(rows, cols, leaf_size, cell)
+            c, n, e = table.segments(cell)
             counts.append(c)
             n, e = _shift_segments(n, e, base)
             nodes.append(n)
@@ -426,8 +497,9 @@ class PanelTree:
         if sum(r * c for r, c in grids) != n:
             raise ValueError(f"grids {grids} hold {sum(r * c for r, c in grids)} panels, the panel set {n}")
         parts, base, node_base = [], 0, 0
-        for rows, cols in grids:
-            start, end, skip, leaf, depth, parent, perm = _grid_layout(rows, cols, leaf_size)
+        tables = [_GridTables(rows, cols, leaf_size) for rows, cols in grids]
+        for (rows, cols), table in zip(grids, tables):
+            start, end, skip, leaf, depth, parent, perm = table.layout()
             parts.append((start + base, end + base, skip + node_base, leaf, depth,
                           np.where(parent < 0, -1, parent + node_base), perm + base))
             base += rows * cols
@@ -456,7 +528,7 @@ class PanelTree:
         delta = cen - centre[leaf_of]
         J = (second_moments or _second_area_moments)(panels)[perm]
         return cls(panels, perm, nodes, geometry, depth, parent, delta, leaf_of, J,
-                   *_leaf_segments(panels, grids, leaf_size))
+                   *_leaf_segments(panels, grids, tables))
 
     @classmethod
     def combine(cls, trees) -> "PanelTree":
