@@ -211,6 +211,37 @@ def test_ctrl_c_during_an_overwriting_run_leaves_the_earlier_run_whole(tiny, tmp
     assert sorted(p.name for p in out.iterdir()) == ["history.nc", "summary.json", "vtk", "wake.nc"]
 
 
+def test_a_killed_run_s_stage_is_removed_by_the_next_run_and_a_live_one_is_not(tiny, tmp_path):
+    """A run killed with SIGKILL cannot remove its stage; the next run in the folder does, when the
+    stage's owner (host and PID) is a process of this host that no longer exists. A live run's
+    stage, another host's, and one without an owner file are kept."""
+    import socket
+    import subprocess
+    import sys
+
+    from tbem.io.run_output import STAGE_OWNER, STAGE_PREFIX
+
+    out = tmp_path / "out"
+    out.mkdir()
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                          text=True, check=True)
+    stages = {}
+    for name, host, pid in (("dead", socket.gethostname(), int(dead.stdout)),
+                            ("live", socket.gethostname(), os.getppid()),
+                            ("elsewhere", socket.gethostname() + "-other", int(dead.stdout)), ("ownerless", None, None)):
+        stage = out / f"{STAGE_PREFIX}{name}"
+        (stage / "vtk").mkdir(parents=True)
+        (stage / "history.nc").write_bytes(b"partial")
+        if host is not None:
+            (stage / STAGE_OWNER).write_text(json.dumps({"host": host, "pid": pid}))
+        stages[name] = stage
+    assert main(["run", str(tiny), "--out", str(out), "--quiet", "--vtk-every", "0"]) == 0
+    assert not stages["dead"].exists()
+    assert all(stages[name].is_dir() for name in ("live", "elsewhere", "ownerless"))
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == [
+        "history.nc", "summary.json", "wake.nc"]  # the owner file stays in the stage, not published
+
+
 def test_ctrl_c_during_steady(capsys, monkeypatch):
     def interrupted(self, alpha):
         raise KeyboardInterrupt

@@ -55,14 +55,57 @@ def remove_outputs(paths) -> None:
         Path(path).unlink(missing_ok=True)
 
 
+#: The file in a stage folder that names the process writing it (host and PID, JSON).
+STAGE_OWNER = ".owner.json"
+
+
+def _process_alive(pid: int) -> bool:
+    """Whether a process of this PID runs on this host (signal 0 checks without sending)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # it exists, under another user
+        return True
+    return True
+
+
+def stale_stages(out_dir) -> list[Path]:
+    """The stage folders in ``out_dir`` whose run is dead: written by a process of this host that
+    no longer exists (a ``tbem run`` killed with SIGKILL, or a machine that lost power, leaves its
+    stage behind). A stage of another host, or without an owner file (tbem 0.2.9 wrote none), may
+    belong to a live run and is never listed."""
+    import socket
+
+    out, host = [], socket.gethostname()
+    for stage in sorted(Path(out_dir).glob(STAGE_PREFIX + "*")):
+        try:
+            owner = json.loads((stage / STAGE_OWNER).read_text())
+            pid, same_host = int(owner["pid"]), owner["host"] == host
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+        if stage.is_dir() and same_host and pid != os.getpid() and not _process_alive(pid):
+            out.append(stage)
+    return out
+
+
 def stage_folder(out_dir) -> Path:
     """A fresh hidden folder inside ``out_dir`` (created) in which a run writes its outputs until
-    :func:`publish` moves them into ``out_dir``: an interrupted run leaves the old outputs whole."""
+    :func:`publish` moves them into ``out_dir``: an interrupted run leaves the old outputs whole.
+
+    The stage names its process (:data:`STAGE_OWNER`), and the stages that dead runs left in
+    ``out_dir`` are removed first (:func:`stale_stages`); a live run's stage is never touched."""
+    import socket
     import tempfile
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    return Path(tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=out_dir))
+    for stale in stale_stages(out_dir):
+        discard_stage(stale)
+    stage = Path(tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=out_dir))
+    (stage / STAGE_OWNER).write_text(json.dumps({"host": socket.gethostname(), "pid": os.getpid(),
+                                                 "tbem_version": __version__}))
+    return stage
 
 
 def publish(stage, out_dir, old=(), *, paths=None) -> dict:
@@ -71,7 +114,8 @@ def publish(stage, out_dir, old=(), *, paths=None) -> dict:
     Returns ``paths`` ({name: path in stage}) mapped into ``out_dir``."""
     stage, out_dir = Path(stage), Path(out_dir)
     remove_outputs(old)
-    staged = sorted((p for p in stage.rglob("*") if p.is_file()), key=lambda p: p.name == "summary.json")
+    staged = sorted((p for p in stage.rglob("*") if p.is_file() and p.relative_to(stage) != Path(STAGE_OWNER)),
+                    key=lambda p: p.name == "summary.json")
     for path in staged:
         target = out_dir / path.relative_to(stage)
         target.parent.mkdir(parents=True, exist_ok=True)
