@@ -212,34 +212,58 @@ def test_ctrl_c_during_an_overwriting_run_leaves_the_earlier_run_whole(tiny, tmp
 
 
 def test_a_killed_run_s_stage_is_removed_by_the_next_run_and_a_live_one_is_not(tiny, tmp_path):
-    """A run killed with SIGKILL cannot remove its stage; the next run in the folder does, when the
-    stage's owner (host and PID) is a process of this host that no longer exists. A live run's
-    stage, another host's, and one without an owner file are kept."""
-    import socket
-    import subprocess
-    import sys
-
-    from tbem.io.run_output import STAGE_OWNER, STAGE_PREFIX
+    """A run killed with SIGKILL cannot remove its stage; the next run in the folder does. A run
+    holds a lock on its stage's owner file while it lives, so an unlocked owner file means a dead
+    run (whatever its PID now names); a locked one, and a stage without one (tbem 0.2.9), are kept."""
+    from tbem.io.run_output import STAGE_OWNER, STAGE_PREFIX, discard_stage, stage_folder
 
     out = tmp_path / "out"
     out.mkdir()
-    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
-                          text=True, check=True)
-    stages = {}
-    for name, host, pid in (("dead", socket.gethostname(), int(dead.stdout)),
-                            ("live", socket.gethostname(), os.getppid()),
-                            ("elsewhere", socket.gethostname() + "-other", int(dead.stdout)), ("ownerless", None, None)):
-        stage = out / f"{STAGE_PREFIX}{name}"
+    dead, ownerless = out / f"{STAGE_PREFIX}dead", out / f"{STAGE_PREFIX}ownerless"
+    for stage in (dead, ownerless):
         (stage / "vtk").mkdir(parents=True)
         (stage / "history.nc").write_bytes(b"partial")
-        if host is not None:
-            (stage / STAGE_OWNER).write_text(json.dumps({"host": host, "pid": pid}))
-        stages[name] = stage
+    (dead / STAGE_OWNER).write_text(json.dumps({"host": "here", "pid": os.getpid()}))  # a live PID, no lock
+    live = stage_folder(out)  # this process holds its lock, as a running tbem run does
+    assert json.loads((live / STAGE_OWNER).read_text())["pid"] == os.getpid()
+    try:
+        assert main(["run", str(tiny), "--out", str(out), "--quiet", "--vtk-every", "0"]) == 0
+        assert not dead.exists()
+        assert sorted(p.name for p in out.iterdir()) == sorted(
+            ["history.nc", "summary.json", "wake.nc", live.name, ownerless.name])  # the owner file is not published
+    finally:
+        discard_stage(live)
+    assert not live.exists()
+
+
+def test_a_stage_left_by_a_real_sigkill_is_removed_by_the_next_run(tiny, tmp_path):
+    """End to end: a `tbem run` process killed with SIGKILL while it writes leaves its stage; the
+    kernel drops its lock with the process, and the next run removes the stage."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from tbem.io.run_output import STAGE_PREFIX
+
+    out = tmp_path / "out"
+    long_case = tmp_path / "long.toml"
+    long_case.write_text(TINY.replace("periods = 1", "periods = 100"))  # minutes: it is killed long before
+    child = subprocess.Popen([sys.executable, "-m", "tbem", "run", str(long_case), "--out", str(out), "--quiet"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while not list(out.glob(STAGE_PREFIX + "*")) and time.monotonic() < deadline and child.poll() is None:
+            time.sleep(0.1)
+        time.sleep(0.5)
+        assert child.poll() is None, "the run ended before it could be killed"
+        os.kill(child.pid, signal.SIGKILL)
+    finally:
+        child.wait()
+    left = list(out.glob(STAGE_PREFIX + "*"))
+    assert len(left) == 1 and not (out / "summary.json").exists()
     assert main(["run", str(tiny), "--out", str(out), "--quiet", "--vtk-every", "0"]) == 0
-    assert not stages["dead"].exists()
-    assert all(stages[name].is_dir() for name in ("live", "elsewhere", "ownerless"))
-    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == [
-        "history.nc", "summary.json", "wake.nc"]  # the owner file stays in the stage, not published
+    assert not left[0].exists() and [p.name for p in out.iterdir() if p.name.startswith(".")] == []
 
 
 def test_ctrl_c_during_steady(capsys, monkeypatch):

@@ -6,7 +6,8 @@ The square vortex ring of ``studies/impulse_conservation.py`` (side 1 m, Gamma 1
 Rosenhead-Moore core 0.05 m), moved under its own induction for t = 0.125 s. Measured: the change
 of I_x relative to |I| is -0.421 / -0.313 / -0.113% at n = 10 / 20 / 40 panels a side (Δt 2.5 ms),
 and -0.315 / -0.313 / -0.313% at Δt 5 / 2.5 / 1.25 ms (n = 20): converged in Δt, shrinking with
-the panel size. The bounds below are those measurements with a margin for round-off only.
+the panel size. The bounds below bracket those measurements by about ±1e-4 of |I| (2-9% of each
+value): enough for another BLAS or compiler, while the panel-size trend they check is 3e-3.
 """
 
 import importlib.util
@@ -50,8 +51,8 @@ def test_the_sheet_impulse_is_the_ring_s_gamma_times_its_area(study):
 def test_a_vortex_ring_keeps_its_impulse_to_its_spatial_resolution(study):
     coarse, medium, fine = (_change(study, n, 0.0025)[0] for n in (10, 20, 40))
     assert -0.0043 < coarse < -0.0041 and -0.0032 < medium < -0.0031 and -0.0012 < fine < -0.0011
-    assert abs(fine) < 0.4 * abs(medium) < 0.4 * abs(coarse)
     # In the time step it has converged: the semi-discrete sheet, not Adams-Bashforth, sets the change.
-    assert abs(_change(study, 20, 0.005)[0] - medium) < 3e-5
+    larger, smaller = _change(study, 20, 0.005), _change(study, 20, 0.00125)
+    assert abs(larger[0] - medium) < 3e-5 and abs(smaller[0] - medium) < 1e-5
     # The square's symmetry keeps the impulse along x.
-    assert np.all(np.abs(_change(study, 20, 0.005)[1:]) < 1e-12)
+    assert np.all(np.abs(larger[1:]) < 1e-12) and np.all(np.abs(smaller[1:]) < 1e-12)

@@ -120,31 +120,36 @@ def _tree_arrays(t):
 
 
 def test_a_growing_grid_leaves_nothing_in_the_shape_caches():
-    """The wake's frozen grid is a row longer at every step, so its shape never recurs: its tables
-    are built for the one tree and not cached (0.2.9 kept up to 256 of them, O(N) each: 73 MiB of a
-    320-step run's 270 MiB peak). A shape that recurs (the body, the newest panel, the near rows)
-    is cached from its second build on, and the tree is the same, bitwise, either way."""
+    """The wake's frozen grid is a row longer at every step, so its shape does not recur within a
+    run: its tables are built for the one tree and not cached (0.2.9 kept up to 256 of them, O(N)
+    each: 73 MiB of a 320-step run's 270 MiB peak). Nor in the next case of the same mesh in one
+    process (a sweep worker), whose wake shapes were last named a whole run of builds before. A
+    shape that recurs (the body, the newest panel, the near rows) is cached from its second build
+    on, and the tree is the same, bitwise, either way."""
     cols, leaf = 5, 4
     tree_module._seen_shapes.clear()
     for cache in (tree_module._grid_tree, tree_module._grid_layout, tree_module._grid_segments):
         cache.cache_clear()
     steady = PanelSet.from_corners(sheet_corners(rolled_nodes(3, cols)))  # a (3 x 5) grid every "step"
     first = PanelTree.build(steady, [(3, cols)], leaf_size=leaf)
-    for rows in range(2, 40):  # the growing wake beside it, one row more a step
-        wake = PanelSet.from_corners(sheet_corners(rolled_nodes(rows, cols)))
-        both = PanelSet.concatenate([steady, wake])
-        PanelTree.build(both, [(3, cols), (rows, cols)], leaf_size=leaf)
+    growing = range(4, tree_module.RECURRENCE_WINDOW + 10)  # never the steady grid's 3 rows
+    for case in range(2):  # two cases of one mesh in one process
+        for rows in growing:  # the growing wake beside the steady grid, one row more a step
+            wake = PanelSet.from_corners(sheet_corners(rolled_nodes(rows, cols)))
+            PanelTree.build(PanelSet.concatenate([steady, wake]), [(3, cols), (rows, cols)], leaf_size=leaf)
     info = tree_module._grid_layout.cache_info()
-    assert info.currsize == 1 and info.hits == 38  # the steady grid, from its second build on
+    assert info.currsize == 1 and (info.hits, info.misses) == (2 * len(growing) - 1, 1)  # the steady grid, cached at its second build
     assert tree_module._grid_tree.cache_info().currsize == 1
     assert tree_module._grid_segments.cache_info().currsize == 1
     again = PanelTree.build(steady, [(3, cols)], leaf_size=leaf)  # from the caches
     for x, y in zip(_tree_arrays(first), _tree_arrays(again)):
         assert np.array_equal(x, y)
-    # A growing grid's tables, built uncached, are the cached ones bitwise.
-    grown = PanelSet.from_corners(sheet_corners(rolled_nodes(39, cols)))
-    fresh = PanelTree.build(grown, [(39, cols)], leaf_size=leaf)
-    recurring = PanelTree.build(grown, [(39, cols)], leaf_size=leaf)
+    # A shape never named before is built uncached; named again at once, it is cached: the same tree.
+    rows = tree_module.RECURRENCE_WINDOW + 20
+    grown = PanelSet.from_corners(sheet_corners(rolled_nodes(rows, cols)))
+    fresh = PanelTree.build(grown, [(rows, cols)], leaf_size=leaf)
+    assert tree_module._grid_layout.cache_info().currsize == 1
+    recurring = PanelTree.build(grown, [(rows, cols)], leaf_size=leaf)
     assert tree_module._grid_layout.cache_info().currsize == 2
     for x, y in zip(_tree_arrays(fresh), _tree_arrays(recurring)):
         assert np.array_equal(x, y)

@@ -55,36 +55,47 @@ def remove_outputs(paths) -> None:
         Path(path).unlink(missing_ok=True)
 
 
-#: The file in a stage folder that names the process writing it (host and PID, JSON).
+#: The file in a stage folder that names the process writing it (host, PID, version: JSON). The
+#: process holds an exclusive ``flock`` on it for as long as it runs, so the kernel itself tells
+#: a live stage from a dead one (the lock goes with the process, SIGKILL included, in any PID
+#: namespace), not a PID that may have been reused.
 STAGE_OWNER = ".owner.json"
+#: The owner files this process holds locked, by stage folder (closed by :func:`discard_stage`).
+_stage_locks: dict = {}
 
 
-def _process_alive(pid: int) -> bool:
-    """Whether a process of this PID runs on this host (signal 0 checks without sending)."""
+def _try_lock(path):
+    """``path`` opened and exclusively locked without waiting, or None where another process holds
+    it (or where the platform has no ``flock``: nothing is then ever taken for dead)."""
     try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # it exists, under another user
-        return True
-    return True
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        return None
+    handle = open(path, "a+")
+    try:
+        fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        handle.close()
+        return None
+    return handle
 
 
 def stale_stages(out_dir) -> list[Path]:
-    """The stage folders in ``out_dir`` whose run is dead: written by a process of this host that
-    no longer exists (a ``tbem run`` killed with SIGKILL, or a machine that lost power, leaves its
-    stage behind). A stage of another host, or without an owner file (tbem 0.2.9 wrote none), may
-    belong to a live run and is never listed."""
-    import socket
-
-    out, host = [], socket.gethostname()
+    """The stage folders in ``out_dir`` whose run is dead: their owner file is not locked (a
+    ``tbem run`` killed with SIGKILL, or a machine that lost power, leaves its stage behind). A
+    stage whose owner file is locked belongs to a live run; one without an owner file (tbem 0.2.9
+    wrote none, and a new stage has none for an instant) is never listed."""
+    out = []
     for stage in sorted(Path(out_dir).glob(STAGE_PREFIX + "*")):
-        try:
-            owner = json.loads((stage / STAGE_OWNER).read_text())
-            pid, same_host = int(owner["pid"]), owner["host"] == host
-        except (OSError, ValueError, KeyError, TypeError):
+        owner = stage / STAGE_OWNER
+        if str(stage) in _stage_locks or not stage.is_dir() or not owner.is_file():
             continue
-        if stage.is_dir() and same_host and pid != os.getpid() and not _process_alive(pid):
+        try:
+            handle = _try_lock(owner)
+        except OSError:
+            continue
+        if handle is not None:
+            handle.close()  # dead: nobody held it
             out.append(stage)
     return out
 
@@ -93,8 +104,9 @@ def stage_folder(out_dir) -> Path:
     """A fresh hidden folder inside ``out_dir`` (created) in which a run writes its outputs until
     :func:`publish` moves them into ``out_dir``: an interrupted run leaves the old outputs whole.
 
-    The stage names its process (:data:`STAGE_OWNER`), and the stages that dead runs left in
-    ``out_dir`` are removed first (:func:`stale_stages`); a live run's stage is never touched."""
+    The stage's owner file is locked by this process until :func:`discard_stage` (or the process's
+    end) and moved into the stage already locked, so a stage is never seen unlocked while its run
+    lives. The stages that dead runs left in ``out_dir`` are removed first (:func:`stale_stages`)."""
     import socket
     import tempfile
 
@@ -103,8 +115,14 @@ def stage_folder(out_dir) -> Path:
     for stale in stale_stages(out_dir):
         discard_stage(stale)
     stage = Path(tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=out_dir))
-    (stage / STAGE_OWNER).write_text(json.dumps({"host": socket.gethostname(), "pid": os.getpid(),
-                                                 "tbem_version": __version__}))
+    fd, name = tempfile.mkstemp(prefix=".tbem-owner-", dir=out_dir)  # not a stage name: never inspected
+    os.close(fd)
+    handle = _try_lock(name)
+    if handle is not None:
+        handle.write(json.dumps({"host": socket.gethostname(), "pid": os.getpid(), "tbem_version": __version__}))
+        handle.flush()
+        _stage_locks[str(stage)] = handle
+    os.replace(name, stage / STAGE_OWNER)
     return stage
 
 
@@ -125,9 +143,13 @@ def publish(stage, out_dir, old=(), *, paths=None) -> dict:
 
 
 def discard_stage(stage) -> None:
-    """Remove a stage folder and whatever it holds (an interrupted run's outputs)."""
+    """Remove a stage folder and whatever it holds (an interrupted run's outputs), releasing its
+    owner lock if this process holds it."""
     import shutil
 
+    handle = _stage_locks.pop(str(stage), None)
+    if handle is not None:
+        handle.close()
     shutil.rmtree(stage, ignore_errors=True)
 
 

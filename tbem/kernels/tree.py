@@ -293,12 +293,17 @@ def _build_grid_segments(topology, cols: int, leaf_size: int, cell: int):
     return counts, leaf_nodes, leaf_edges
 
 
-#: Entries of each shape cache below. Only shapes that recur enter them (:class:`_GridTables`):
-#: a run's body, newest panel and near rows (a few shapes with the default wake_resolution of 10,
-#: about 20 at its largest, 64), and, in a process that runs several cases of one mesh, the wake
-#: shapes of the cases before. Each entry is O(N) of its grid.
+#: Entries of each shape cache below. Only shapes that recur enter them (:class:`_GridTables`): a
+#: run's body, newest panel and near rows (a few shapes with the default wake_resolution of 10,
+#: about 20 at its largest, 64). Each entry is O(N) of its grid.
 SHAPE_CACHE_ENTRIES = 32
-#: Grid shapes that earlier builds named, most recent last (keys only, a few bytes each).
+#: A shape recurs when a build names it within this many tree builds of the last one that did. A
+#: step builds two or three trees (the frozen wake, the newest panel; the body's moves with it),
+#: so the shapes a run keeps come back within a few builds, while a growing wake shape comes back,
+#: if at all, only in the next case of the same mesh in one process (a sweep worker, a ladder),
+#: a whole run of builds later, and stays out of the caches there too.
+RECURRENCE_WINDOW = 32
+#: Grid shapes that recent builds named, with the build that last did, least recent first.
 SEEN_SHAPES_ENTRIES = 4096
 
 
@@ -321,24 +326,27 @@ def _grid_segments(rows: int, cols: int, leaf_size: int, cell: int):
 
 
 _seen_shapes: OrderedDict = OrderedDict()
+_builds = [0]  # tree builds so far in this process (PanelTree.build counts them)
 
 
 class _GridTables:
     """The tables of one (rows x cols) grid that depend on its shape alone, for one tree build.
 
-    A shape that an earlier build named takes them from the shape caches; a new one computes
-    them once for this build and leaves nothing behind. The wake's frozen grid is a row longer at
-    every step, so its shape never comes back: cached, every step's tables stayed in memory until
-    the caches evicted them (up to 256 topologies of the run's growing wake, 0.2.9), O(N) each, for
-    nothing. The body, the newest panel and the near rows keep their shapes, and hit the caches
-    from their second build on. Either way the tables are the same arrays, bitwise.
+    A shape that a build named within :data:`RECURRENCE_WINDOW` builds takes them from the shape
+    caches; any other computes them once for this build and leaves nothing behind. The wake's
+    frozen grid is a row longer at every step, so its shape does not come back within a run:
+    cached, every step's tables stayed in memory until the caches evicted them (up to 256
+    topologies of the run's growing wake, tbem 0.2.9), O(N) each, for nothing. The body, the
+    newest panel and the near rows keep their shapes, and hit the caches from their second build
+    on. Either way the tables are the same arrays, bitwise.
     """
 
     def __init__(self, rows: int, cols: int, leaf_size: int) -> None:
         self.rows, self.cols, self.leaf_size = rows, cols, leaf_size
-        key = (rows, cols, leaf_size)
-        self.recurring = key in _seen_shapes
-        _seen_shapes[key] = None
+        key, build = (rows, cols, leaf_size), _builds[0]
+        last = _seen_shapes.get(key)
+        self.recurring = last is not None and build - last <= RECURRENCE_WINDOW
+        _seen_shapes[key] = build
         _seen_shapes.move_to_end(key)
         while len(_seen_shapes) > SEEN_SHAPES_ENTRIES:
             _seen_shapes.popitem(last=False)
@@ -497,6 +505,7 @@ class PanelTree:
         if sum(r * c for r, c in grids) != n:
             raise ValueError(f"grids {grids} hold {sum(r * c for r, c in grids)} panels, the panel set {n}")
         parts, base, node_base = [], 0, 0
+        _builds[0] += 1
         tables = [_GridTables(rows, cols, leaf_size) for rows, cols in grids]
         for (rows, cols), table in zip(grids, tables):
             start, end, skip, leaf, depth, parent, perm = table.layout()
