@@ -13,7 +13,11 @@ Adams-Bashforth 2 as in :class:`tbem.wake.Wake`), and prints the change of I:
 * ``wake``: the stored rolled-up wake of the passive s/c = 6 paper case
   (``tests/data/rolled_wake_ppc_s6.npz``, 12 760 panels, 80 steps a period, U = 1 m/s, f = 0.15 Hz)
   alone, for 16 steps, at Δt, Δt/2, Δt/4, with Runge-Kutta 2 instead of AB2, with the
-  Rosenhead-Moore core, and with the direct sums instead of the treecode.
+  Rosenhead-Moore core, with the direct sums instead of the treecode, with every panel split
+  2 x 2 (the same vorticity on four times the nodes), and with the rows older than one period
+  held still, as the case's ``free_wake_length`` of one period of travel holds them in the solver
+  (here every other variant lets all rows roll up: a test of the sheet's own conservation, not a
+  re-run of the case; the body is absent in all of them).
 
 Usage::
 
@@ -50,9 +54,26 @@ def sheet_impulse(nodes: np.ndarray, mu: np.ndarray, density: float = 1.0) -> np
     return (-density * mu[:, None] * a).reshape(rows, cols, 3).sum(axis=1)
 
 
-def evolve(nodes, mu, evaluator, dt: float, steps: int, scheme: str = "ab2", every: int = 1):
-    """Move the sheet's nodes with its own induced velocity; the impulse per panel row after every
-    ``every`` steps, a list of (rows, 3) arrays (Euler first, then AB2; or Heun's RK2)."""
+def refined(nodes, mu, k: int):
+    """The sheet with every panel split into k x k bilinear sub-panels of its strength: the same
+    vortex rings (the inner edges cancel) on more nodes. Returns (nodes, mu)."""
+    rows, cols = nodes.shape[0] - 1, nodes.shape[1] - 1
+    s = np.arange(k) / k
+    r = np.concatenate([i + s for i in range(rows)] + [[float(rows)]])
+    c = np.concatenate([j + s for j in range(cols)] + [[float(cols)]])
+    i0, j0 = np.minimum(r.astype(int), rows - 1), np.minimum(c.astype(int), cols - 1)
+    fi, fj = (r - i0)[:, None, None], (c - j0)[None, :, None]
+    a, b = nodes[i0][:, j0], nodes[i0][:, j0 + 1]
+    d, e = nodes[i0 + 1][:, j0], nodes[i0 + 1][:, j0 + 1]
+    fine = (1 - fi) * (1 - fj) * a + (1 - fi) * fj * b + fi * (1 - fj) * d + fi * fj * e
+    return fine, np.repeat(np.repeat(mu.reshape(rows, cols), k, axis=0), k, axis=1).ravel()
+
+
+def evolve(nodes, mu, evaluator, dt: float, steps: int, scheme: str = "ab2", every: int = 1, still_rows: int = 0):
+    """Move the sheet's nodes with its own induced velocity; the node positions after every
+    ``every`` steps (Euler first, then AB2; or Heun's RK2). The first ``still_rows`` node rows do
+    not move (a frozen far wake: the solver convects them with U e_x alone, which leaves their
+    impulse as it is)."""
     from tbem.kernels import PanelSet
     from tbem.wake import sheet_corners
     from tbem.wake_evaluation import Sheet
@@ -61,7 +82,8 @@ def evolve(nodes, mu, evaluator, dt: float, steps: int, scheme: str = "ab2", eve
 
     def velocity(x):
         sheet = Sheet(PanelSet.from_corners(sheet_corners(x)), mu, grid)
-        return evaluator.velocity(x.reshape(-1, 3), [sheet]).reshape(x.shape)
+        u = evaluator.velocity(x[still_rows:].reshape(-1, 3), [sheet]).reshape(x[still_rows:].shape)
+        return np.concatenate([np.zeros_like(x[:still_rows]), u])
 
     x, previous, out = nodes.copy(), None, []
     for k in range(steps):
@@ -104,18 +126,23 @@ def wake_study() -> None:
     i0 = sheet_impulse(nodes, mu, density)
     print(f"stored wake alone: I_x = {i0[:, 0].sum():.0f} N s; change of I_x [N s] after 16 steps of {dt:.4f} s "
           "(all rows; the rows of periods 1 / 2 / 3 / 4)")
-    for label, mode, model, substeps, scheme in (("treecode, Vatistas, AB2, dt", "on", "vatistas", 1, "ab2"),
-                                                 ("dt / 2", "on", "vatistas", 2, "ab2"),
-                                                 ("dt / 4", "on", "vatistas", 4, "ab2"),
-                                                 ("RK2", "on", "vatistas", 1, "rk2"),
-                                                 ("Rosenhead-Moore", "on", "rosenhead", 1, "ab2"),
-                                                 ("direct sums", "off", "vatistas", 1, "ab2")):
+    for label, mode, model, substeps, scheme, k, still in (
+            ("treecode, Vatistas, AB2, dt", "on", "vatistas", 1, "ab2", 1, 0),
+            ("dt / 2", "on", "vatistas", 2, "ab2", 1, 0),
+            ("dt / 4", "on", "vatistas", 4, "ab2", 1, 0),
+            ("RK2", "on", "vatistas", 1, "rk2", 1, 0),
+            ("Rosenhead-Moore", "on", "rosenhead", 1, "ab2", 1, 0),
+            ("direct sums", "off", "vatistas", 1, "ab2", 1, 0),
+            ("panels split 2 x 2", "on", "vatistas", 1, "ab2", 2, 0),
+            ("rows older than a period still", "on", "vatistas", 1, "ab2", 1, 240)):
         t0 = time.perf_counter()
         evaluator = evaluator_for(mode, "taichi", VortexCore(0.05, model, 2.0))
-        x = evolve(nodes, mu, evaluator, dt / substeps, 16 * substeps, scheme, every=16 * substeps)[-1]
-        change = sheet_impulse(x, mu, density)[:, 0] - i0[:, 0]
+        x0, m = refined(nodes, mu, k) if k > 1 else (nodes, mu)
+        x = evolve(x0, m, evaluator, dt / substeps, 16 * substeps, scheme, every=16 * substeps, still_rows=still * k)[-1]
+        per_row = sheet_impulse(x, m, density)[:, 0] - sheet_impulse(x0, m, density)[:, 0]
+        change = per_row.reshape(-1, k).sum(axis=1)  # back to the stored rows
         parts = " / ".join(f"{change[a:b].sum():+.0f}" for a, b in groups)
-        print(f"  {label:30s} {change.sum():+8.0f}   ({parts})   {time.perf_counter() - t0:.0f} s", flush=True)
+        print(f"  {label:32s} {change.sum():+8.0f}   ({parts})   {time.perf_counter() - t0:.0f} s", flush=True)
 
 
 def main(argv=None) -> int:
