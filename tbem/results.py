@@ -155,6 +155,8 @@ def summary(sim) -> dict:
         "steps": sim.n,
         "seconds_setup": sim.setup_seconds,
         "seconds_steps": float(np.sum(sim.step_seconds[: sim.n])),
+        # The step a checkpoint restored the run at (its seconds_steps include the first part's), or None.
+        "resumed_from_step": getattr(sim, "resumed_from_step", None),
         "seconds_per_step_last_period": float(np.mean(sim.step_seconds[last])),
         "notes": {
             "eta": "T U / P_in, means over the last period; P_in per eta_definition",

@@ -32,7 +32,10 @@ The wake enters only through a :class:`tbem.wake_evaluation.WakeEvaluator`. Fram
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
+import pickle
 import time
 from dataclasses import dataclass
 
@@ -70,6 +73,23 @@ def newest_panel_grading(te_panel: float, resolution: int) -> np.ndarray:
 
 class SimulationDiverged(RuntimeError):
     """The time stepping produced non-finite or run-away values; the message names the step."""
+
+
+class CheckpointMismatch(ValueError):
+    """A checkpoint that does not belong to this simulation (another case, body, tbem version or
+    format); the message names what differs."""
+
+
+#: Format tag and version of :meth:`Simulation.checkpoint`'s bytes.
+CHECKPOINT_FORMAT = ("tbem-checkpoint", 1)
+
+#: The attributes of a Simulation that the time loop changes: what a checkpoint holds besides the
+#: wake, the pitch law's state and the evaluator's call counts. Everything else is built from the
+#: case by the constructor, bitwise the same in every process (the body matrices, its tree, the
+#: grading), and is not stored. ``_frozen`` (the released wake's sheet of the current step) is
+#: rebuilt by the next step.
+_STEP_STATE = ("n", "history", "step_seconds", "phase_seconds", "last", "pitch_state", "_mu_history",
+               "_mu_kutta_previous", "_coupling_slope", "_added_inertia", "_mu_theta")
 
 
 #: Merging ratio of the newest panel's sub-rows in the solve (linear_strip_potential's eta): the
@@ -237,6 +257,8 @@ class Simulation:
         #: the LU solve, loads, and wake roll-up (velocity evaluation and convection).
         self.phase_seconds = {"influence": 0.0, "solve": 0.0, "loads": 0.0, "rollup": 0.0}
         self.last: StepResult | None = None
+        #: The step :meth:`restore` continued from (None: the run started at step 0).
+        self.resumed_from_step: int | None = None
         #: Callables ``f(record)`` run each step after the solve and the loads, before the wake
         #: moves: a :class:`tbem.records.StepRecord` of the body and the wake at the same instant.
         self.observers: list = []
@@ -630,6 +652,83 @@ class Simulation:
             self.step()
             if progress is not None:
                 progress(self.n, self.num_steps)
+
+    # ---- checkpoints -----------------------------------------------------------------------------
+    def _fingerprint(self) -> dict:
+        """What a checkpoint must match: the format, the tbem version, the case, the body's panels
+        and the step count (a checkpoint restores only into the simulation that wrote it)."""
+        from tbem._version import __version__
+
+        body = hashlib.sha256(np.ascontiguousarray(self.panels_body.corners).tobytes()).hexdigest()
+        return {"format": list(CHECKPOINT_FORMAT), "tbem_version": __version__,
+                "case": json.dumps(self.case.to_dict(), sort_keys=True), "body_sha256": body,
+                "num_steps": int(self.num_steps), "motion": self.motion is not None}
+
+    def checkpoint(self) -> bytes:
+        """The state of the time loop between two steps, as bytes (a pickle; write it with
+        :func:`tbem.io.atomic.atomic_path`).
+
+        :meth:`restore` on a fresh Simulation of the same case (and body) continues from it, and
+        the steps that follow are bitwise those of the uninterrupted run (tests/test_checkpoint.py).
+        The observers are not included: their owner saves theirs (:func:`tbem.io.run_output.run_case`).
+        """
+        state = {
+            "fingerprint": self._fingerprint(),
+            "attributes": {name: getattr(self, name) for name in _STEP_STATE},
+            "wake": dict(vars(self.wake)),
+            "pitch_law": dict(vars(self.pitch_law)),
+            "evaluator_calls": dict(getattr(self.wake_evaluator, "calls", None) or {}),
+        }
+        return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+
+    def checked_checkpoint(self, data: bytes) -> dict:
+        """The state in :meth:`checkpoint`'s ``data``, once it is known to belong to this simulation.
+
+        Raises
+        ------
+        CheckpointMismatch
+            If ``data`` is not a checkpoint of this case, body, step count and tbem version.
+        """
+        try:
+            state = pickle.loads(data)
+            saved = state["fingerprint"]
+        except Exception as exc:  # any damage: not a checkpoint
+            raise CheckpointMismatch(f"not a tbem checkpoint ({type(exc).__name__}: {exc})") from None
+        mine = self._fingerprint()
+        differ = [key for key in mine if saved.get(key) != mine[key]]
+        if differ:
+            raise CheckpointMismatch("the checkpoint belongs to another simulation: its "
+                                     + ", ".join(f"{key} ({saved.get(key)!r}, here {mine[key]!r})"
+                                                 if key in ("tbem_version", "num_steps", "format") else key
+                                                 for key in differ) + " differ")
+        return state
+
+    def restore(self, data: bytes) -> None:
+        """Continue from :meth:`checkpoint`'s ``data``, on a Simulation that has not stepped yet.
+
+        Raises
+        ------
+        CheckpointMismatch
+            If ``data`` is not a checkpoint of this simulation (:meth:`checked_checkpoint`);
+            nothing is changed then.
+
+        Notes
+        -----
+        The bytes are unpickled: read checkpoints only from the run folders you wrote.
+        """
+        if self.n != 0:
+            raise RuntimeError(f"restore needs a simulation that has not stepped yet (this one is at step {self.n})")
+        state = self.checked_checkpoint(data)
+        for name, value in state["attributes"].items():
+            setattr(self, name, value)
+        vars(self.wake).update(state["wake"])
+        vars(self.pitch_law).update(state["pitch_law"])
+        calls = getattr(self.wake_evaluator, "calls", None)
+        if calls is not None:
+            calls.clear()
+            calls.update(state["evaluator_calls"])
+        self._frozen = (-1, None)
+        self.resumed_from_step = self.n
 
     # ---- checks ----------------------------------------------------------------------------------
     def period_thrusts(self) -> np.ndarray:

@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import json
 import os
+import pickle
+import warnings
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -226,6 +228,24 @@ class RunWriter:
         if self.vtk_every and (n % self.vtk_every == 0 or n == self.num_steps - 1):
             self.snapshot(record)
 
+    def state(self) -> dict:
+        """What the writer has gathered so far (series entries, wake snapshots): for a checkpoint."""
+        return {"body_entries": list(self.body_entries), "wake_entries": list(self.wake_entries),
+                "wake_snapshots": None if self.wake is None else list(self.wake.snapshots)}
+
+    def restore(self, state: dict) -> bool:
+        """Take back :meth:`state`; False (and nothing changed) if a snapshot it lists is no longer
+        on disk or the wake records do not fit this writer."""
+        files = [name for _, name in state["body_entries"] + state["wake_entries"]]
+        if not all((self.vtk_dir / name).is_file() for name in files):
+            return False
+        if (state["wake_snapshots"] is None) != (self.wake is None):
+            return False
+        self.body_entries, self.wake_entries = list(state["body_entries"]), list(state["wake_entries"])
+        if self.wake is not None:
+            self.wake.snapshots = list(state["wake_snapshots"])
+        return True
+
     def finish(self, sim, summary: dict) -> dict:
         """Write the series files, history.nc, wake.nc and (last) summary.json; return the paths."""
         from tbem.results import history_dataset
@@ -254,25 +274,86 @@ class RunWriter:
         return paths
 
 
-def run_case(case, out_dir, *, vtk_every: int = 0, wake_every: int = 0, backend: str = "taichi", progress=None) -> dict:
+def _read_checkpoint(path: Path, sim, writer) -> bool:
+    """Restore ``sim`` and ``writer`` from the checkpoint file ``path``; False, with a warning that
+    says why, where it does not belong to them (it is then overwritten by the run's own)."""
+    from tbem.unsteady import CheckpointMismatch
+
+    try:
+        state = pickle.loads(path.read_bytes())
+        data, writer_state = state["simulation"], state["writer"]
+    except Exception as exc:
+        warnings.warn(f"checkpoint {path} is damaged ({type(exc).__name__}: {exc}); the run starts from step 0",
+                      stacklevel=3)
+        return False
+    try:
+        sim.checked_checkpoint(data)  # before the writer takes its part: nothing changes if it does not fit
+    except CheckpointMismatch as exc:
+        warnings.warn(f"checkpoint {path} is not this run's ({exc}); the run starts from step 0", stacklevel=3)
+        return False
+    if not writer.restore(writer_state):
+        warnings.warn(f"checkpoint {path}: the VTK snapshots it lists are gone; the run starts from step 0",
+                      stacklevel=3)
+        return False
+    sim.restore(data)
+    return True
+
+
+def run_case(case, out_dir, *, vtk_every: int = 0, wake_every: int = 0, backend: str = "taichi", progress=None,
+             checkpoint=None, checkpoint_periods: int = 1) -> dict:
     """Run ``case`` (a :class:`tbem.config.Case`) and write its run folder, as ``tbem run`` does:
     summary.json (last, on success), history.nc, wake.nc and the VTK series. Returns the summary.
 
     For scripts and sweeps; needs :func:`tbem.init`. An earlier run's outputs in ``out_dir`` are
     removed first (an interrupted run therefore never leaves a summary beside newer files).
     ``SimulationDiverged`` propagates, with no summary written.
+
+    With ``checkpoint`` (a file path), the state of the run is written there, atomically, every
+    ``checkpoint_periods`` periods (:meth:`tbem.unsteady.Simulation.checkpoint`), and a run that
+    finds a checkpoint of the same case (and tbem version) there continues from it instead of
+    starting over: a killed run loses at most that many periods, and its results are bitwise
+    those of an uninterrupted run. The file is removed when the run ends, whether it finished
+    or diverged. A checkpoint that does not fit (another case, a damaged file, VTK snapshots that
+    are gone) is ignored with a warning. ``summary["resumed_from_step"]`` says where the run
+    resumed (None: it ran from the start); its ``seconds_steps`` include the killed part's.
     """
     from tbem.results import summary as make_summary
     from tbem.results import wake_attributes
-    from tbem.unsteady import Simulation
+    from tbem.unsteady import Simulation, SimulationDiverged
 
-    remove_outputs(existing_outputs(out_dir))
+    out_dir = Path(out_dir)
     sim = Simulation(case, backend=backend)
-    writer = RunWriter(out_dir, vtk_every=vtk_every, num_steps=sim.num_steps, case=case.to_dict(),
-                       wake_every=wake_every, steps_per_period=case.numerics.steps_per_period,
-                       wake_attrs=wake_attributes(sim))
+    writer_args = dict(vtk_every=vtk_every, num_steps=sim.num_steps, case=case.to_dict(), wake_every=wake_every,
+                       steps_per_period=case.numerics.steps_per_period, wake_attrs=wake_attributes(sim))
+    checkpoint = None if checkpoint is None else Path(checkpoint)
+    every = int(checkpoint_periods) * case.numerics.steps_per_period
+    resumed = None
+    if checkpoint is not None and checkpoint.is_file():
+        writer = RunWriter(out_dir, **writer_args)  # removes an old summary only: VTK snapshots stay for it
+        if _read_checkpoint(checkpoint, sim, writer):
+            resumed = sim.n
+            # The killed run's outputs beyond its checkpoint go; the snapshots the restored writer lists stay.
+            kept = {writer.vtk_dir / name for _, name in writer.body_entries + writer.wake_entries}
+            remove_outputs(p for p in existing_outputs(out_dir) if p not in kept)
+    if resumed is None:
+        remove_outputs(existing_outputs(out_dir))
+        writer = RunWriter(out_dir, **writer_args)
     sim.observers.append(writer)
-    sim.run(progress=progress)
+    try:
+        while sim.proceed:
+            sim.step()
+            if progress is not None:
+                progress(sim.n, sim.num_steps)
+            if checkpoint is not None and every > 0 and sim.n % every == 0 and sim.proceed:
+                state = {"simulation": sim.checkpoint(), "writer": writer.state()}
+                with atomic_path(checkpoint) as tmp:
+                    tmp.write_bytes(pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
+    except SimulationDiverged:
+        if checkpoint is not None:
+            checkpoint.unlink(missing_ok=True)  # deterministic: a resumed run would diverge again
+        raise
     result = make_summary(sim)
     writer.finish(sim, result)
+    if checkpoint is not None:
+        checkpoint.unlink(missing_ok=True)
     return result

@@ -149,11 +149,18 @@ def _hold(out: Path):
 
 def _clean_tmp(out: Path) -> None:
     """Remove what killed runs left: run folders under .sweep-tmp/ (the sweep's own folder, so a
-    user's tmp/ in OUT is never touched) and atomic-write leftovers in cases/."""
+    user's tmp/ in OUT is never touched), atomic-write leftovers in cases/ and .sweep-checkpoints/,
+    and the checkpoints of cases that have a record (a worker killed between the two). The other
+    checkpoints stay: the cases they belong to continue from them."""
     for path in (out / ".sweep-tmp").iterdir():
         shutil.rmtree(path, ignore_errors=True) if path.is_dir() else path.unlink(missing_ok=True)
     for path in (out / "cases").glob(".*.tmp-*"):
         path.unlink(missing_ok=True)
+    checkpoints = out / ".sweep-checkpoints"
+    if checkpoints.is_dir():
+        for path in checkpoints.iterdir():
+            if path.name.startswith(".") or (out / "cases" / f"{path.stem}.json").is_file():
+                path.unlink(missing_ok=True)
 
 
 #: The file that names the sweep an output folder holds.

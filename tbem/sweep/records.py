@@ -6,6 +6,8 @@ Layout of a sweep's output folder ``OUT``::
                         figures, the wall time, the axis values, the tbem version and the case
     runs/<hash>/        the run folder of an ok case (summary.json, history.nc, wake.nc)
     .sweep-tmp/         run folders being written (moved into runs/ whole when complete)
+    .sweep-checkpoints/ <hash>.ckpt: the state of a case in flight, once a period (a killed case
+                        resumes from it: tbem.io.run_output.run_case); removed when the case ends
     results.nc          the sweep's Dataset, rebuilt from the records (tbem.sweep.dataset)
 
 A record is written atomically and only after its run folder is complete, so a record always
@@ -109,6 +111,11 @@ def case_hash(case) -> str:
 def record_path(out, digest: str) -> Path:
     """``OUT/cases/<hash>.json``."""
     return Path(out) / "cases" / f"{digest}.json"
+
+
+def checkpoint_path(out, digest: str) -> Path:
+    """``OUT/.sweep-checkpoints/<hash>.ckpt``: the checkpoint of a case in flight."""
+    return Path(out) / ".sweep-checkpoints" / f"{digest}.ckpt"
 
 
 def run_path(out, digest: str) -> Path:

@@ -8,11 +8,14 @@ process runs case after case.
 
 Order of the writes, each atomic, so that a kill at any moment leaves no half-finished result:
 
-1. the run folder is written under ``OUT/.sweep-tmp/`` (:func:`tbem.run_case`);
+1. the run folder is written under ``OUT/.sweep-tmp/`` (:func:`tbem.run_case`), with a checkpoint of
+   the case in ``OUT/.sweep-checkpoints/<hash>.ckpt`` once a period;
 2. it is renamed to ``OUT/runs/<hash>`` whole;
 3. the record ``OUT/cases/<hash>.json`` is written (:func:`tbem.sweep.records.write_record`).
 
-A killed worker leaves at most a folder under ``OUT/.sweep-tmp/``, which the next sweep run removes.
+A killed worker leaves at most a folder under ``OUT/.sweep-tmp/``, which the next sweep run removes, and
+the case's last checkpoint, from which the next sweep run continues it (bitwise as if it had not been
+killed): a killed sweep loses at most a period of each case in flight.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ from pathlib import Path
 from tbem.config import Case
 from tbem.io.run_output import run_case
 from tbem.kernels import init
-from tbem.sweep.records import make_record, owns, run_path, write_record
+from tbem.sweep.records import checkpoint_path, make_record, owns, run_path, write_record
 from tbem.unsteady import SimulationDiverged
 from tbem.validation import InputError
 
@@ -82,7 +85,7 @@ def run_point(task: dict) -> dict:
     t0 = time.perf_counter()
     summary, error = None, None
     try:
-        summary = run_case(Case.from_dict(task["case"]), tmp)
+        summary = run_case(Case.from_dict(task["case"]), tmp, checkpoint=checkpoint_path(out, digest))
     except (SimulationDiverged, InputError) as exc:  # the case's own failure: its message says it all
         error = f"{type(exc).__name__}: {exc}"
     except Exception as exc:  # anything else may be a tbem bug: keep the traceback in the record
