@@ -257,6 +257,9 @@ def _add_run(sub) -> None:
     p.add_argument("--wake-every", type=int, default=0,
                    help="wake.nc snapshot every K steps (default 0: the last step and the step one period "
                    "before it, which the wake balances need)")
+    p.add_argument("--checkpoint-every", type=int, default=0, metavar="P",
+                   help="save the run's state every P periods (default 0: never); a run killed or interrupted "
+                   "after one continues from it when the same command runs again, with the same results")
     _add_backend_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress")
     p.add_argument("--json", action="store_true",
@@ -303,8 +306,32 @@ class _PlainProgress:
                   f"{time.perf_counter() - self.t0:.1f} s elapsed", file=self.stream, flush=True)
 
 
+def _resume(out: Path, sim, writer_args: dict):
+    """(stage, writer, resumed step or None): a dead run's stage in ``out`` continued from its
+    checkpoint where it is this run's, else a fresh stage; why a checkpoint was not taken is a
+    note on stderr."""
+    import warnings
+
+    from tbem.io.run_output import STAGE_CHECKPOINT, RunWriter, discard_stage, resume_from_checkpoint, resumable_stage
+    from tbem.io.run_output import stage_folder
+
+    stage = resumable_stage(out)
+    if stage is not None:
+        writer = RunWriter(stage, **writer_args)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            ok = resume_from_checkpoint(stage / STAGE_CHECKPOINT, sim, writer)
+        for w in caught:
+            print(f"tbem: note: {w.message}", file=sys.stderr)
+        if ok:
+            return stage, writer, sim.n
+        discard_stage(stage)
+    stage = stage_folder(out)
+    return stage, RunWriter(stage, **writer_args), None
+
+
 def _run_unsteady(args) -> int:
-    from tbem.io.run_output import RUN_OUTPUTS, RunWriter, discard_stage, publish, stage_folder
+    from tbem.io.run_output import RUN_OUTPUTS, STAGE_CHECKPOINT, checkpointing, discard_stage, publish, release_stage
     from tbem.results import summary as make_summary
     from tbem.results import wake_attributes
     from tbem.unsteady import Simulation, SimulationDiverged
@@ -313,6 +340,7 @@ def _run_unsteady(args) -> int:
     if args.vtk_every is not None:
         require_int("--vtk-every", args.vtk_every, minimum=0)
     require_int("--wake-every", args.wake_every, minimum=0)
+    require_int("--checkpoint-every", args.checkpoint_every, minimum=0)
     case = _load_case(args.case)
     nsp = case.numerics.steps_per_period
     vtk_every = max(1, nsp // 20) if args.vtk_every is None else args.vtk_every
@@ -322,36 +350,50 @@ def _run_unsteady(args) -> int:
     sim = Simulation(case, backend=args.backend)
     _prepare_out_dir(args.out, [])
     # The run is written into a hidden stage inside --out and moved in when it ends: an interrupted
-    # run leaves the old outputs (--overwrite) whole, and never a mix of old and new files.
-    stage = stage_folder(args.out)
-    writer = RunWriter(stage, vtk_every=vtk_every, num_steps=sim.num_steps, case=case.to_dict(),
-                       wake_every=args.wake_every, steps_per_period=nsp, wake_attrs=wake_attributes(sim))
+    # run leaves the old outputs (--overwrite) whole, and never a mix of old and new files. A dead
+    # run's stage with a checkpoint of this case is continued instead (--checkpoint-every).
+    stage, writer, resumed = _resume(args.out, sim, dict(
+        vtk_every=vtk_every, num_steps=sim.num_steps, case=case.to_dict(), wake_every=args.wake_every,
+        steps_per_period=nsp, wake_attrs=wake_attributes(sim)))
     sim.observers.append(writer)
+    checkpoint = stage / STAGE_CHECKPOINT
     info = sys.stderr if args.json else sys.stdout
     print(f"tbem {__version__} run: {case.wing.section}, s/c = {case.wing.span / case.wing.chord:g}, "
           f"h0/c = {case.heave.amplitude / case.wing.chord:g}, St = {case.strouhal:.4g}, k = {case.reduced_frequency:.4g}, "
           f"{sim.panels_body.num_panels} panels, {sim.num_steps} steps ({case.numerics.periods} periods), "
           f"{case.numerics.wake} wake", file=info, flush=True)
+    if resumed is not None:
+        print(f"  continuing a killed run from its checkpoint at step {resumed} of {sim.num_steps}", file=info,
+              flush=True)
+
+    def saving(progress=None):
+        return checkpointing(progress, sim, writer, checkpoint, args.checkpoint_every * nsp)
+
     try:
         if args.quiet:
-            sim.run()
+            sim.run(progress=saving())
         elif args.json or not sys.stdout.isatty():
-            sim.run(progress=_PlainProgress())
+            sim.run(progress=saving(_PlainProgress()))
         else:
             from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
             columns = (TextColumn("step {task.completed}/{task.total}"), BarColumn(), TimeElapsedColumn(),
                        TimeRemainingColumn())
             with Progress(*columns, transient=True) as bar:
-                task = bar.add_task("steps", total=sim.num_steps)
-                sim.run(progress=lambda done, total: bar.update(task, completed=done))
+                task = bar.add_task("steps", total=sim.num_steps, completed=sim.n)
+                sim.run(progress=saving(lambda done, total: bar.update(task, completed=done)))
     except KeyboardInterrupt:
-        discard_stage(stage)
         kept = "; the earlier run's outputs are untouched" if old else ""
-        print(f"tbem: interrupted at step {sim.n} of {sim.num_steps}; no summary written{kept}", file=sys.stderr)
+        if checkpoint.is_file():  # the stage stays, for the same command to continue
+            release_stage(stage)
+            print(f"tbem: interrupted at step {sim.n} of {sim.num_steps}; no summary written{kept}; the same command "
+                  f"continues from the checkpoint", file=sys.stderr)
+        else:
+            discard_stage(stage)
+            print(f"tbem: interrupted at step {sim.n} of {sim.num_steps}; no summary written{kept}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except SimulationDiverged as exc:
-        publish(stage, args.out, old)  # the partial snapshots, for a look at what went wrong
+        publish(stage, args.out, old)  # the partial snapshots, for a look at what went wrong (not the checkpoint)
         print(f"tbem: run diverged: {exc}", file=sys.stderr)
         print(f"tbem: no summary was written; the partial VTK snapshots in {args.out} are not a result",
               file=sys.stderr)

@@ -548,3 +548,89 @@ def test_taichi_front_end_keeps_a_short_source_position(kernels):
 
     with pytest.raises(Exception, match=r"test_front_door\.py.*line \d+"):
         broken(np.zeros(3))
+
+
+# ---- checkpoints (tbem run --checkpoint-every) --------------------------------------------------------
+def _checkpointed(tmp_path):
+    path = tmp_path / "two.toml"
+    path.write_text(TINY.replace("periods = 1", "periods = 3"))
+    return path
+
+
+def test_ctrl_c_with_a_checkpoint_keeps_the_stage_and_the_same_command_continues(tmp_path, capsys, monkeypatch):
+    """Interrupted at step 37 of 48 (--checkpoint-every 1 of 16-step periods saved steps 16 and 32),
+    the stage stays; the same command continues from step 32 and gives the uninterrupted run's
+    figures and VTK series, and neither the checkpoint nor a stage is left in --out. Without
+    --checkpoint-every nothing is kept, as before."""
+    case = _checkpointed(tmp_path)
+    assert main(["run", str(case), "--out", str(tmp_path / "straight"), "--quiet", "--vtk-every", "8"]) == 0
+    capsys.readouterr()
+    out = tmp_path / "out"
+    args = ["run", str(case), "--out", str(out), "--checkpoint-every", "1", "--vtk-every", "8"]
+    _interrupt_at(monkeypatch, 37)
+    assert main(args + ["--quiet"]) == 130
+    assert _error(capsys).endswith("no summary written; the same command continues from the checkpoint")
+    stages = [p for p in out.iterdir() if p.name.startswith(".tbem-run-")]
+    assert len(stages) == 1 and (stages[0] / ".checkpoint.pkl").is_file()
+    monkeypatch.undo()
+    assert main(args + ["--json"]) == 0
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out)
+    assert "continuing a killed run from its checkpoint at step 32 of 48" in captured.err
+    straight = json.loads((tmp_path / "straight" / "summary.json").read_text())
+    assert summary["resumed_from_step"] == 32 and straight["resumed_from_step"] is None
+    for key in ("C_T", "C_P", "eta", "thrust_mean", "period_mean_thrust", "pitch"):
+        assert summary[key] == straight[key], key
+    assert [p.name for p in out.iterdir() if p.name.startswith(".")] == []
+    assert sorted(p.name for p in (out / "vtk").iterdir()) == sorted(p.name for p in (tmp_path / "straight" / "vtk").iterdir())
+    _interrupt_at(monkeypatch, 37)
+    assert main(["run", str(case), "--out", str(tmp_path / "plain"), "--quiet"]) == 130
+    assert [p.name for p in (tmp_path / "plain").iterdir() if p.name.startswith(".")] == []
+
+
+def test_a_run_killed_with_sigkill_continues_from_its_checkpoint(tiny, tmp_path, capsys):
+    """End to end: a `tbem run --checkpoint-every 1` process killed with SIGKILL once its first
+    checkpoint is on disk; the next run of the same case continues from that checkpoint and
+    finishes, with no stage left behind."""
+    import pickle
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from tbem.io.run_output import STAGE_CHECKPOINT, STAGE_PREFIX
+
+    out = tmp_path / "out"
+    case = tmp_path / "long.toml"
+    case.write_text(TINY.replace("periods = 1", "periods = 12"))
+    args = ["run", str(case), "--out", str(out), "--quiet", "--vtk-every", "0", "--checkpoint-every", "1"]
+    child = subprocess.Popen([sys.executable, "-m", "tbem"] + args, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while (not list(out.glob(STAGE_PREFIX + "*/" + STAGE_CHECKPOINT)) and time.monotonic() < deadline
+               and child.poll() is None):
+            time.sleep(0.02)
+        assert child.poll() is None, "the run ended before it could be killed"
+        os.kill(child.pid, signal.SIGKILL)
+    finally:
+        child.wait()
+    (stage,) = out.glob(STAGE_PREFIX + "*")
+    at = pickle.loads(pickle.loads((stage / STAGE_CHECKPOINT).read_bytes())["simulation"])["attributes"]["n"]
+    assert at > 0 and at % 16 == 0
+    assert main(args[:-1] + ["0", "--json"]) == 0  # continues; writes no checkpoints of its own
+    assert json.loads(capsys.readouterr().out)["resumed_from_step"] == at
+    assert [p.name for p in out.iterdir() if p.name.startswith(".")] == []
+
+
+def test_a_checkpoint_of_another_case_is_set_aside_with_a_note(tiny, tmp_path, capsys, monkeypatch):
+    out = tmp_path / "out"
+    _interrupt_at(monkeypatch, 20)
+    assert main(["run", str(_checkpointed(tmp_path)), "--out", str(out), "--quiet", "--checkpoint-every", "1"]) == 130
+    monkeypatch.undo()
+    capsys.readouterr()
+    assert main(["run", str(tiny), "--out", str(out), "--quiet", "--vtk-every", "0", "--json"]) == 0
+    captured = capsys.readouterr()
+    assert "tbem: note: checkpoint" in captured.err and "is not this run's" in captured.err
+    assert json.loads(captured.out)["resumed_from_step"] is None
+    assert [p.name for p in out.iterdir() if p.name.startswith(".")] == []

@@ -102,22 +102,13 @@ def stale_stages(out_dir) -> list[Path]:
     return out
 
 
-def stage_folder(out_dir) -> Path:
-    """A fresh hidden folder inside ``out_dir`` (created) in which a run writes its outputs until
-    :func:`publish` moves them into ``out_dir``: an interrupted run leaves the old outputs whole.
-
-    The stage's owner file is locked by this process until :func:`discard_stage` (or the process's
-    end) and moved into the stage already locked, so a stage is never seen unlocked while its run
-    lives. The stages that dead runs left in ``out_dir`` are removed first (:func:`stale_stages`)."""
+def _own(stage: Path) -> None:
+    """Make this process the owner of ``stage``: a fresh owner file, locked, moved into it (over a
+    dead run's), so that the stage is never seen unlocked while this process lives."""
     import socket
     import tempfile
 
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    for stale in stale_stages(out_dir):
-        discard_stage(stale)
-    stage = Path(tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=out_dir))
-    fd, name = tempfile.mkstemp(prefix=".tbem-owner-", dir=out_dir)  # not a stage name: never inspected
+    fd, name = tempfile.mkstemp(prefix=".tbem-owner-", dir=stage.parent)  # not a stage name: never inspected
     os.close(fd)
     handle = _try_lock(name)
     if handle is not None:
@@ -125,6 +116,41 @@ def stage_folder(out_dir) -> Path:
         handle.flush()
         _stage_locks[str(stage)] = handle
     os.replace(name, stage / STAGE_OWNER)
+
+
+def stage_folder(out_dir) -> Path:
+    """A fresh hidden folder inside ``out_dir`` (created) in which a run writes its outputs until
+    :func:`publish` moves them into ``out_dir``: an interrupted run leaves the old outputs whole.
+
+    The stage's owner file is locked by this process until :func:`discard_stage` (or the process's
+    end) and moved into the stage already locked, so a stage is never seen unlocked while its run
+    lives. The stages that dead runs left in ``out_dir`` are removed first (:func:`stale_stages`),
+    but for those this process has taken over (:func:`adopt_stage`)."""
+    import tempfile
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for stale in stale_stages(out_dir):
+        discard_stage(stale)
+    stage = Path(tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=out_dir))
+    _own(stage)
+    return stage
+
+
+#: The checkpoint of a ``tbem run --checkpoint-every`` in its stage (never published): a run
+#: killed with it leaves its stage for the next ``tbem run`` of the case to continue.
+STAGE_CHECKPOINT = ".checkpoint.pkl"
+
+
+def resumable_stage(out_dir) -> Path | None:
+    """The most recent dead run's stage in ``out_dir`` that holds a checkpoint, now owned by this
+    process (its owner file replaced by a locked one of ours), or None. The caller resumes from
+    ``stage / STAGE_CHECKPOINT`` or discards the stage."""
+    found = [s for s in stale_stages(out_dir) if (s / STAGE_CHECKPOINT).is_file()]
+    if not found:
+        return None
+    stage = max(found, key=lambda s: (s / STAGE_CHECKPOINT).stat().st_mtime)
+    _own(stage)
     return stage
 
 
@@ -134,7 +160,8 @@ def publish(stage, out_dir, old=(), *, paths=None) -> dict:
     Returns ``paths`` ({name: path in stage}) mapped into ``out_dir``."""
     stage, out_dir = Path(stage), Path(out_dir)
     remove_outputs(old)
-    staged = sorted((p for p in stage.rglob("*") if p.is_file() and p.relative_to(stage) != Path(STAGE_OWNER)),
+    hidden = {Path(STAGE_OWNER), Path(STAGE_CHECKPOINT)}
+    staged = sorted((p for p in stage.rglob("*") if p.is_file() and p.relative_to(stage) not in hidden),
                     key=lambda p: p.name == "summary.json")
     for path in staged:
         target = out_dir / path.relative_to(stage)
@@ -142,6 +169,14 @@ def publish(stage, out_dir, old=(), *, paths=None) -> dict:
         os.replace(path, target)
     discard_stage(stage)
     return {k: out_dir / Path(v).relative_to(stage) for k, v in (paths or {}).items()}
+
+
+def release_stage(stage) -> None:
+    """Give up this process's ownership of ``stage`` and leave it in place (a run interrupted with
+    a checkpoint: the next run takes it over, :func:`resumable_stage`)."""
+    handle = _stage_locks.pop(str(stage), None)
+    if handle is not None:
+        handle.close()
 
 
 def discard_stage(stage) -> None:
@@ -274,9 +309,19 @@ class RunWriter:
         return paths
 
 
-def _read_checkpoint(path: Path, sim, writer) -> bool:
-    """Restore ``sim`` and ``writer`` from the checkpoint file ``path``; False, with a warning that
-    says why, where it does not belong to them (it is then overwritten by the run's own)."""
+def write_checkpoint(path, sim, writer) -> None:
+    """Write the state of ``sim`` (:meth:`tbem.unsteady.Simulation.checkpoint`) and of its
+    :class:`RunWriter` to ``path``, atomically."""
+    state = {"simulation": sim.checkpoint(), "writer": writer.state()}
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
+
+
+def resume_from_checkpoint(path, sim, writer) -> bool:
+    """Restore a fresh ``sim`` and its ``writer`` from the checkpoint file ``path``; False, with a
+    warning that says why and nothing changed, where it does not belong to them (another case or
+    tbem version, a damaged file, VTK snapshots that are gone)."""
+    path = Path(path)
     from tbem.unsteady import CheckpointMismatch
 
     try:
@@ -297,6 +342,19 @@ def _read_checkpoint(path: Path, sim, writer) -> bool:
         return False
     sim.restore(data)
     return True
+
+
+def checkpointing(progress, sim, writer, path, every: int):
+    """A progress callback ``f(done, total)`` that calls ``progress`` (if any) and writes a
+    checkpoint to ``path`` after every ``every`` steps but the last (0: never)."""
+
+    def step_done(done, total):
+        if progress is not None:
+            progress(done, total)
+        if every > 0 and done % every == 0 and done < total:
+            write_checkpoint(path, sim, writer)
+
+    return step_done
 
 
 def run_case(case, out_dir, *, vtk_every: int = 0, wake_every: int = 0, backend: str = "taichi", progress=None,
@@ -330,7 +388,7 @@ def run_case(case, out_dir, *, vtk_every: int = 0, wake_every: int = 0, backend:
     resumed = None
     if checkpoint is not None and checkpoint.is_file():
         writer = RunWriter(out_dir, **writer_args)  # removes an old summary only: VTK snapshots stay for it
-        if _read_checkpoint(checkpoint, sim, writer):
+        if resume_from_checkpoint(checkpoint, sim, writer):
             resumed = sim.n
             # The killed run's outputs beyond its checkpoint go; the snapshots the restored writer lists stay.
             kept = {writer.vtk_dir / name for _, name in writer.body_entries + writer.wake_entries}
@@ -340,14 +398,7 @@ def run_case(case, out_dir, *, vtk_every: int = 0, wake_every: int = 0, backend:
         writer = RunWriter(out_dir, **writer_args)
     sim.observers.append(writer)
     try:
-        while sim.proceed:
-            sim.step()
-            if progress is not None:
-                progress(sim.n, sim.num_steps)
-            if checkpoint is not None and every > 0 and sim.n % every == 0 and sim.proceed:
-                state = {"simulation": sim.checkpoint(), "writer": writer.state()}
-                with atomic_path(checkpoint) as tmp:
-                    tmp.write_bytes(pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
+        sim.run(progress=progress if checkpoint is None else checkpointing(progress, sim, writer, checkpoint, every))
     except SimulationDiverged:
         if checkpoint is not None:
             checkpoint.unlink(missing_ok=True)  # deterministic: a resumed run would diverge again
