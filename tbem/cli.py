@@ -667,7 +667,8 @@ def _run_sweep(args) -> int:
     rows = [
         ("cases", f"{len(sweep.points)}: {status['ok']} ok, {status['failed']} failed, {status['missing']} missing"),
         ("this run", f"{report.ran} ran ({report.ok} ok, {report.failed} failed, {report.lost} lost), "
-                     f"{report.skipped} skipped (already recorded)"),
+                     f"{report.skipped} skipped (already recorded)"
+                     + (f"; {report.resuming} continued from a killed run's checkpoint" if report.resuming else "")),
         ("wall time", f"{report.wall_s:.1f} s ({report.executor})"),
         ("results", f"{args.out / 'results.nc'} (records in {args.out / 'cases'}, run folders in {args.out / 'runs'})"),
     ]

@@ -180,3 +180,29 @@ def test_a_sweep_case_continues_from_its_checkpoint(tmp_path):
     other.write_bytes(b"y")
     _clean_tmp(out)
     assert not stale.exists() and other.exists()
+
+
+def test_a_sweep_run_says_which_cases_continue(tmp_path):
+    """The sweep driver counts the cases in flight that continue from a checkpoint, and says so."""
+    import io
+    import json
+
+    from tbem.io.run_output import run_case
+    from tbem.sweep import load_sweep, run_sweep
+    from tbem.sweep.progress import PlainProgress
+    from tbem.sweep.records import checkpoint_path
+
+    path = tmp_path / "sweep.toml"
+    path.write_text('title = "two"\n[base.numerics]\nchordwise = 6\nspanwise = 4\nsteps_per_period = 12\nperiods = 2\n'
+                    'wake = "prescribed"\n[axes]\n"heave.strouhal" = [0.2, 0.3]\n')
+    out = tmp_path / "out"
+    point = load_sweep(path).points[0]
+    with pytest.raises(_Killed):
+        run_case(point.case, tmp_path / "killed", checkpoint=checkpoint_path(out, point.hash), progress=_kill_at(13))
+    log = io.StringIO()
+    report = run_sweep(path, out, workers=1, progress=PlainProgress(log))
+    assert "2 cases to run (0 already done, 1 from its checkpoint)" in log.getvalue()
+    assert report.resuming == 1 and report.ok == 2
+    resumed = {h.name: json.loads((h / "summary.json").read_text())["resumed_from_step"] for h in (out / "runs").iterdir()}
+    assert resumed == {point.hash: 12, load_sweep(path).points[1].hash: None}
+    assert not any((out / ".sweep-checkpoints").iterdir())

@@ -34,7 +34,7 @@ from tbem.io.atomic import write_json
 from tbem.sweep.dataset import write_results
 from tbem.sweep.executors import connect, run_dask, run_local
 from tbem.sweep.progress import SweepProgress
-from tbem.sweep.records import LOCK_NAME, read_record
+from tbem.sweep.records import LOCK_NAME, checkpoint_path, read_record
 from tbem.sweep.spec import Sweep, load_sweep
 from tbem.validation import InputError, require_int
 
@@ -70,6 +70,9 @@ class SweepReport:
         numbers may differ from this version's; results.nc's ``tbem_version`` says which is which).
     status : dict
         {"ok": n, "failed": n, "missing": n} over the whole sweep, from the records.
+    resuming : int
+        Of ``ran``: cases that continued from the checkpoint a killed run left
+        (``OUT/.sweep-checkpoints/``).
     """
 
     sweep: Sweep
@@ -86,6 +89,7 @@ class SweepReport:
     lost_cases: list = field(default_factory=list)
     status: dict = field(default_factory=dict)
     other_versions: dict = field(default_factory=dict)
+    resuming: int = 0
 
     @property
     def complete(self) -> bool:
@@ -302,6 +306,7 @@ def run_sweep(sweep, out, *, workers: int | None = None, scheduler: str | None =
             report.executor = (f"local, {min(workers, max(len(todo), 1))} worker process(es)" if not remote else
                                f"dask, scheduler {scheduler or _address(client)}")
             points = {point.hash: point for point in todo}
+            report.resuming = sum(checkpoint_path(out, p.hash).is_file() for p in todo)
             tasks = [{"hash": p.hash, "case": p.case.to_dict(), "axes": p.values, "out": str(out), "token": token}
                      for p in todo]
             t0 = time.perf_counter()
@@ -310,7 +315,7 @@ def run_sweep(sweep, out, *, workers: int | None = None, scheduler: str | None =
                 if progress is not None:
                     progress(SweepProgress(done=report.ok + report.failed + report.lost, total=len(todo), ok=report.ok,
                                            failed=report.failed, lost=report.lost, skipped=report.skipped,
-                                           elapsed=time.perf_counter() - t0, last=last, last_status=status,
+                                           resuming=report.resuming, elapsed=time.perf_counter() - t0, last=last, last_status=status,
                                            last_detail=detail))
 
             try:

@@ -22,6 +22,8 @@ class SweepProgress:
         Of ``done``: ran to a summary; raised (recorded with its error); no record (its worker died).
     skipped : int
         Cases of the sweep that already had a record and were not run.
+    resuming : int
+        Of ``total``: cases that continue from a killed run's checkpoint.
     elapsed : float
         Wall time since the first case was handed out. [s]
     last : str or None
@@ -39,6 +41,7 @@ class SweepProgress:
     lost: int
     skipped: int
     elapsed: float
+    resuming: int = 0
     last: str | None = None
     last_status: str | None = None
     last_detail: str | None = None
@@ -57,7 +60,9 @@ class PlainProgress:
 
     def __call__(self, p: SweepProgress) -> None:
         if p.last is None:
-            print(f"  {p.total} cases to run ({p.skipped} already done)", file=self.stream, flush=True)
+            again = f", {p.resuming} from its checkpoint" if p.resuming == 1 else (
+                f", {p.resuming} from their checkpoints" if p.resuming else "")
+            print(f"  {p.total} cases to run ({p.skipped} already done{again})", file=self.stream, flush=True)
             return
         eta = "" if p.eta is None or p.done == p.total else f", about {p.eta:.0f} s left"
         detail = f": {p.last_detail}" if p.last_detail else ""
