@@ -306,17 +306,29 @@ class _PlainProgress:
                   f"{time.perf_counter() - self.t0:.1f} s elapsed", file=self.stream, flush=True)
 
 
-def _resume(out: Path, sim, writer_args: dict):
-    """(stage, writer, resumed step or None): a dead run's stage in ``out`` continued from its
-    checkpoint where it is this run's, else a fresh stage; why a checkpoint was not taken is a
-    note on stderr."""
+def _resume(out: Path, sim, writer_args: dict, *, overwrite: bool):
+    """(stage, writer, resumed step or None): the most recent dead run's stage in ``out`` whose
+    checkpoint is this run's, taken over and continued; else a fresh stage. Checkpoints of other
+    runs stay where they are (removed with ``overwrite``), each named in a note on stderr, as is
+    any reason a checkpoint of this run could not be taken."""
     import warnings
 
-    from tbem.io.run_output import STAGE_CHECKPOINT, RunWriter, discard_stage, resume_from_checkpoint, resumable_stage
-    from tbem.io.run_output import stage_folder
+    from tbem.io.run_output import (STAGE_CHECKPOINT, RunWriter, checkpoint_stages, claim_stage, discard_stage,
+                                    resume_from_checkpoint, stage_folder)
+    from tbem.unsteady import CheckpointMismatch
 
-    stage = resumable_stage(out)
-    if stage is not None:
+    for candidate in checkpoint_stages(out):
+        try:
+            data = (candidate / STAGE_CHECKPOINT).read_bytes()
+            sim.check_checkpoint(data)
+        except (OSError, CheckpointMismatch) as exc:
+            if not overwrite:
+                print(f"tbem: note: {candidate.name} in --out holds a killed run's checkpoint that is not this run's "
+                      f"({exc}); kept (--overwrite removes it)", file=sys.stderr)
+            continue
+        stage = claim_stage(candidate)
+        if stage is None:  # another run took it first
+            continue
         writer = RunWriter(stage, **writer_args)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -326,7 +338,7 @@ def _resume(out: Path, sim, writer_args: dict):
         if ok:
             return stage, writer, sim.n
         discard_stage(stage)
-    stage = stage_folder(out)
+    stage = stage_folder(out, keep_checkpoints=not overwrite)
     return stage, RunWriter(stage, **writer_args), None
 
 
@@ -354,7 +366,7 @@ def _run_unsteady(args) -> int:
     # run's stage with a checkpoint of this case is continued instead (--checkpoint-every).
     stage, writer, resumed = _resume(args.out, sim, dict(
         vtk_every=vtk_every, num_steps=sim.num_steps, case=case.to_dict(), wake_every=args.wake_every,
-        steps_per_period=nsp, wake_attrs=wake_attributes(sim)))
+        steps_per_period=nsp, wake_attrs=wake_attributes(sim)), overwrite=args.overwrite)
     sim.observers.append(writer)
     checkpoint = stage / STAGE_CHECKPOINT
     info = sys.stderr if args.json else sys.stdout
@@ -365,6 +377,10 @@ def _run_unsteady(args) -> int:
     if resumed is not None:
         print(f"  continuing a killed run from its checkpoint at step {resumed} of {sim.num_steps}", file=info,
               flush=True)
+    if args.checkpoint_every and args.checkpoint_every >= case.numerics.periods:
+        print(f"tbem: note: --checkpoint-every {args.checkpoint_every} saves nothing in a run of "
+              f"{case.numerics.periods} period(s): a checkpoint is written after every {args.checkpoint_every} periods, "
+              "not at the end", file=sys.stderr)
 
     def saving(progress=None):
         return checkpointing(progress, sim, writer, checkpoint, args.checkpoint_every * nsp)
@@ -399,7 +415,10 @@ def _run_unsteady(args) -> int:
               file=sys.stderr)
         return EXIT_FAILED
     except BaseException:
-        discard_stage(stage)
+        if checkpoint.is_file():  # an error of this process (a full disk, ...): the checkpoint stays for a retry
+            release_stage(stage)
+        else:
+            discard_stage(stage)
         raise
     summary = make_summary(sim)
     try:

@@ -33,6 +33,7 @@ The wake enters only through a :class:`tbem.wake_evaluation.WakeEvaluator`. Fram
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import math
 import pickle
@@ -82,6 +83,24 @@ class CheckpointMismatch(ValueError):
 
 #: Format tag and version of :meth:`Simulation.checkpoint`'s bytes.
 CHECKPOINT_FORMAT = ("tbem-checkpoint", 1)
+
+
+def checkpoint_fingerprint(data: bytes) -> dict:
+    """The fingerprint at the head of a checkpoint (:meth:`Simulation.checkpoint`): the tbem version,
+    the case (canonical JSON), the step count, ... without reading the state behind it.
+
+    Raises
+    ------
+    CheckpointMismatch
+        If ``data`` does not start with a tbem checkpoint's fingerprint.
+    """
+    try:
+        saved = pickle.load(io.BytesIO(data))
+        if not isinstance(saved, dict) or saved.get("format", [None])[0] != CHECKPOINT_FORMAT[0]:
+            raise ValueError("no tbem checkpoint fingerprint")
+    except Exception as exc:
+        raise CheckpointMismatch(f"not a tbem checkpoint ({type(exc).__name__}: {exc})") from None
+    return saved
 
 #: The attributes of a Simulation that the time loop changes: what a checkpoint holds besides the
 #: wake, the pitch law's state and the evaluator's call counts. Everything else is built from the
@@ -655,17 +674,33 @@ class Simulation:
 
     # ---- checkpoints -----------------------------------------------------------------------------
     def _fingerprint(self) -> dict:
-        """What a checkpoint must match: the format, the tbem version, the case, the body's panels
-        and the step count (a checkpoint restores only into the simulation that wrote it)."""
+        """What a checkpoint must match: the format, the tbem version, the case, the body's panels,
+        the heave samples, the step count, the kernels and the wake evaluation (a checkpoint
+        restores only into a simulation that would take the same steps). A ``motion`` override is
+        a callable: only whether there is one is checked."""
         from tbem._version import __version__
+        from tbem.kernels.backend import current_arch
 
-        body = hashlib.sha256(np.ascontiguousarray(self.panels_body.corners).tobytes()).hexdigest()
+        def digest(*arrays) -> str:
+            h = hashlib.sha256()
+            for a in arrays:
+                h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+            return h.hexdigest()
+
+        heave = self.heave
+        samples = (heave.times, heave.heights) if hasattr(heave, "times") else ()
+        evaluator = self.wake_evaluator
         return {"format": list(CHECKPOINT_FORMAT), "tbem_version": __version__,
-                "case": json.dumps(self.case.to_dict(), sort_keys=True), "body_sha256": body,
-                "num_steps": int(self.num_steps), "motion": self.motion is not None}
+                "case": json.dumps(self.case.to_dict(), sort_keys=True),
+                "body_sha256": digest(self.panels_body.corners), "heave_sha256": digest(*samples),
+                "num_steps": int(self.num_steps), "motion": self.motion is not None,
+                "kernels": f"{self.kernels.__name__} {current_arch() or 'numpy'}",
+                "wake_evaluation": f"{type(evaluator).__name__} {getattr(evaluator, 'name', '')} "
+                                   f"strip_merge={self.strip_merge!r}"}
 
     def checkpoint(self) -> bytes:
-        """The state of the time loop between two steps, as bytes (a pickle; write it with
+        """The state of the time loop between two steps, as bytes: two pickles, the fingerprint
+        (:func:`checkpoint_fingerprint`) and then the state (write them with
         :func:`tbem.io.atomic.atomic_path`).
 
         :meth:`restore` on a fresh Simulation of the same case (and body) continues from it, and
@@ -673,35 +708,26 @@ class Simulation:
         The observers are not included: their owner saves theirs (:func:`tbem.io.run_output.run_case`).
         """
         state = {
-            "fingerprint": self._fingerprint(),
             "attributes": {name: getattr(self, name) for name in _STEP_STATE},
             "wake": dict(vars(self.wake)),
-            "pitch_law": dict(vars(self.pitch_law)),
+            "pitch_law": {k: v for k, v in vars(self.pitch_law).items() if k != "heave"},
             "evaluator_calls": dict(getattr(self.wake_evaluator, "calls", None) or {}),
         }
-        return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+        return (pickle.dumps(self._fingerprint(), protocol=pickle.HIGHEST_PROTOCOL)
+                + pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
 
-    def checked_checkpoint(self, data: bytes) -> dict:
-        """The state in :meth:`checkpoint`'s ``data``, once it is known to belong to this simulation.
-
-        Raises
-        ------
-        CheckpointMismatch
-            If ``data`` is not a checkpoint of this case, body, step count and tbem version.
-        """
-        try:
-            state = pickle.loads(data)
-            saved = state["fingerprint"]
-        except Exception as exc:  # any damage: not a checkpoint
-            raise CheckpointMismatch(f"not a tbem checkpoint ({type(exc).__name__}: {exc})") from None
+    def check_checkpoint(self, data: bytes) -> None:
+        """Raise :class:`CheckpointMismatch`, naming what differs, unless ``data`` is a checkpoint
+        of this simulation (only its fingerprint is read)."""
+        saved = checkpoint_fingerprint(data)
         mine = self._fingerprint()
         differ = [key for key in mine if saved.get(key) != mine[key]]
         if differ:
             raise CheckpointMismatch("the checkpoint belongs to another simulation: its "
                                      + ", ".join(f"{key} ({saved.get(key)!r}, here {mine[key]!r})"
-                                                 if key in ("tbem_version", "num_steps", "format") else key
+                                                 if key in ("tbem_version", "num_steps", "format", "kernels",
+                                                            "wake_evaluation") else key
                                                  for key in differ) + " differ")
-        return state
 
     def restore(self, data: bytes) -> None:
         """Continue from :meth:`checkpoint`'s ``data``, on a Simulation that has not stepped yet.
@@ -709,8 +735,8 @@ class Simulation:
         Raises
         ------
         CheckpointMismatch
-            If ``data`` is not a checkpoint of this simulation (:meth:`checked_checkpoint`);
-            nothing is changed then.
+            If ``data`` is not a checkpoint of this simulation (:meth:`check_checkpoint`), or is
+            damaged; nothing is changed then.
 
         Notes
         -----
@@ -718,15 +744,23 @@ class Simulation:
         """
         if self.n != 0:
             raise RuntimeError(f"restore needs a simulation that has not stepped yet (this one is at step {self.n})")
-        state = self.checked_checkpoint(data)
-        for name, value in state["attributes"].items():
+        self.check_checkpoint(data)
+        stream = io.BytesIO(data)
+        try:
+            pickle.load(stream)
+            state = pickle.load(stream)
+            attributes, wake, law, calls = (state["attributes"], state["wake"], state["pitch_law"],
+                                            state["evaluator_calls"])
+        except Exception as exc:  # a damaged payload behind a good fingerprint
+            raise CheckpointMismatch(f"a damaged tbem checkpoint ({type(exc).__name__}: {exc})") from None
+        for name, value in attributes.items():
             setattr(self, name, value)
-        vars(self.wake).update(state["wake"])
-        vars(self.pitch_law).update(state["pitch_law"])
-        calls = getattr(self.wake_evaluator, "calls", None)
-        if calls is not None:
-            calls.clear()
-            calls.update(state["evaluator_calls"])
+        vars(self.wake).update(wake)
+        vars(self.pitch_law).update(law)
+        live = getattr(self.wake_evaluator, "calls", None)
+        if live is not None:
+            live.clear()
+            live.update(calls)
         self._frozen = (-1, None)
         self.resumed_from_step = self.n
 

@@ -5,6 +5,7 @@ receiver, docs/method.md §5.7), so a restored run that took the same state give
 any state the checkpoint misses shows up as a difference.
 """
 
+import io
 import pickle
 
 import numpy as np
@@ -84,13 +85,41 @@ def test_checkpoint_refuses_another_simulation():
         other.restore(data)
     assert other.n == 0
     with pytest.raises(CheckpointMismatch, match="not a tbem checkpoint"):
-        Simulation(_case()).restore(data[: len(data) // 2])
+        Simulation(_case()).restore(b"garbage" + data)
     with pytest.raises(RuntimeError, match="has not stepped yet"):
         sim.restore(data)
-    state = pickle.loads(data)
-    state["fingerprint"]["tbem_version"] = "0.0.1"
+    stream = io.BytesIO(data)
+    fingerprint = pickle.load(stream)
+    fingerprint["tbem_version"] = "0.0.1"
     with pytest.raises(CheckpointMismatch, match="tbem_version"):
-        Simulation(_case()).restore(pickle.dumps(state))
+        Simulation(_case()).restore(pickle.dumps(fingerprint) + stream.read())
+    with pytest.raises(CheckpointMismatch, match="damaged"):  # a good fingerprint, a damaged state
+        Simulation(_case()).restore(data[: len(data) - 100])
+
+
+def test_checkpoint_refuses_another_body_or_heave_series(tmp_path):
+    """The same case dict with another body (a custom geometry) or an edited heave series file is
+    another simulation: the fingerprint holds the body's corners and the series' samples."""
+    from tbem.geometry.wing import wing_from_case
+
+    case = _case()
+    sim = Simulation(case)
+    sim.step()
+    thicker = Case.from_dict({**case.to_dict(), "wing": {**case.to_dict()["wing"], "section": "NACA0015"}})
+    with pytest.raises(CheckpointMismatch, match="body_sha256"):
+        Simulation(case, body=wing_from_case(thicker)).restore(sim.checkpoint())
+    series = tmp_path / "heave.csv"
+    t = np.linspace(0.0, 30.0, 601)
+
+    def heave_case(scale):
+        series.write_text("t,h\n" + "".join(f"{a},{scale * np.sin(0.9 * a)}\n" for a in t))
+        return Case.from_dict({**case.to_dict(), "heave": {"series": str(series), "period": 7.0, "amplitude": 1.0}})
+
+    first = Simulation(heave_case(1.0))
+    first.step()
+    data = first.checkpoint()
+    with pytest.raises(CheckpointMismatch, match="heave_sha256"):
+        Simulation(heave_case(1.1)).restore(data)
 
 
 # ---- run folders (tbem.run_case) and sweeps ------------------------------------------------------------
@@ -144,6 +173,12 @@ def test_run_case_ignores_a_checkpoint_of_another_case_with_a_warning(tmp_path):
     ckpt.write_bytes(b"garbage")
     with pytest.warns(UserWarning, match="is damaged"):
         assert run_case(other, tmp_path / "out", checkpoint=ckpt)["resumed_from_step"] is None
+    with pytest.raises(_Killed):  # the same case with other output settings: a mixed wake.nc otherwise
+        run_case(_case(), tmp_path / "out", wake_every=6, checkpoint=ckpt, progress=_kill_at(14))
+    with pytest.warns(UserWarning, match="does not fit this run's outputs"):
+        assert run_case(_case(), tmp_path / "out", wake_every=4, checkpoint=ckpt)["resumed_from_step"] is None
+    with pytest.raises(ValueError, match="checkpoint_periods"):
+        run_case(_case(), tmp_path / "out", checkpoint=ckpt, checkpoint_periods=0)
 
 
 def test_a_sweep_case_continues_from_its_checkpoint(tmp_path):
@@ -179,7 +214,7 @@ def test_a_sweep_case_continues_from_its_checkpoint(tmp_path):
     stale.write_bytes(b"x")
     other.write_bytes(b"y")
     _clean_tmp(out)
-    assert not stale.exists() and other.exists()
+    assert not stale.exists() and other.exists()  # the driver removes the other sweeps' after planning
 
 
 def test_a_sweep_run_says_which_cases_continue(tmp_path):
@@ -206,3 +241,7 @@ def test_a_sweep_run_says_which_cases_continue(tmp_path):
     resumed = {h.name: json.loads((h / "summary.json").read_text())["resumed_from_step"] for h in (out / "runs").iterdir()}
     assert resumed == {point.hash: 12, load_sweep(path).points[1].hash: None}
     assert not any((out / ".sweep-checkpoints").iterdir())
+    stray = checkpoint_path(out, "0" * 16)  # not a case of this sweep (a replaced one's)
+    stray.write_bytes(b"y")
+    run_sweep(path, out, workers=1)
+    assert not stray.exists()

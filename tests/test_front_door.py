@@ -588,10 +588,10 @@ def test_ctrl_c_with_a_checkpoint_keeps_the_stage_and_the_same_command_continues
     assert [p.name for p in (tmp_path / "plain").iterdir() if p.name.startswith(".")] == []
 
 
-def test_a_run_killed_with_sigkill_continues_from_its_checkpoint(tiny, tmp_path, capsys):
+def test_a_run_killed_with_sigkill_continues_from_its_checkpoint(tmp_path, capsys):
     """End to end: a `tbem run --checkpoint-every 1` process killed with SIGKILL once its first
-    checkpoint is on disk; the next run of the same case continues from that checkpoint and
-    finishes, with no stage left behind."""
+    checkpoint is on disk; the next run of the same case, in this process, continues from that
+    checkpoint and gives the figures of an uninterrupted run to the bit, with no stage left."""
     import pickle
     import signal
     import subprocess
@@ -602,7 +602,7 @@ def test_a_run_killed_with_sigkill_continues_from_its_checkpoint(tiny, tmp_path,
 
     out = tmp_path / "out"
     case = tmp_path / "long.toml"
-    case.write_text(TINY.replace("periods = 1", "periods = 12"))
+    case.write_text(TINY.replace("periods = 1", "periods = 8"))
     args = ["run", str(case), "--out", str(out), "--quiet", "--vtk-every", "0", "--checkpoint-every", "1"]
     child = subprocess.Popen([sys.executable, "-m", "tbem"] + args, stdout=subprocess.DEVNULL,
                              stderr=subprocess.DEVNULL)
@@ -610,27 +610,65 @@ def test_a_run_killed_with_sigkill_continues_from_its_checkpoint(tiny, tmp_path,
         deadline = time.monotonic() + 120
         while (not list(out.glob(STAGE_PREFIX + "*/" + STAGE_CHECKPOINT)) and time.monotonic() < deadline
                and child.poll() is None):
-            time.sleep(0.02)
+            time.sleep(0.01)
         assert child.poll() is None, "the run ended before it could be killed"
         os.kill(child.pid, signal.SIGKILL)
     finally:
         child.wait()
     (stage,) = out.glob(STAGE_PREFIX + "*")
-    at = pickle.loads(pickle.loads((stage / STAGE_CHECKPOINT).read_bytes())["simulation"])["attributes"]["n"]
+    import io
+
+    stream = io.BytesIO((stage / STAGE_CHECKPOINT).read_bytes())
+    pickle.load(stream)
+    at = pickle.load(stream)["attributes"]["n"]
     assert at > 0 and at % 16 == 0
     assert main(args[:-1] + ["0", "--json"]) == 0  # continues; writes no checkpoints of its own
-    assert json.loads(capsys.readouterr().out)["resumed_from_step"] == at
+    resumed = json.loads(capsys.readouterr().out)
+    assert main(["run", str(case), "--out", str(tmp_path / "straight"), "--vtk-every", "0", "--json"]) == 0
+    straight = json.loads(capsys.readouterr().out)
+    assert resumed["resumed_from_step"] == at and straight["resumed_from_step"] is None
+    for key in ("C_T", "C_P", "eta", "period_mean_thrust", "pitch", "wake_evaluations"):
+        assert resumed[key] == straight[key], key
     assert [p.name for p in out.iterdir() if p.name.startswith(".")] == []
 
 
-def test_a_checkpoint_of_another_case_is_set_aside_with_a_note(tiny, tmp_path, capsys, monkeypatch):
+def test_a_checkpoint_of_another_case_is_kept_with_a_note(tiny, tmp_path, capsys, monkeypatch):
+    """A run of another case in the folder leaves a killed run's checkpoint where it is (and says
+    so), the killed run then continues from it; --overwrite removes such a checkpoint."""
+    out = tmp_path / "out"
+    case = _checkpointed(tmp_path)
+    _interrupt_at(monkeypatch, 20)
+    assert main(["run", str(case), "--out", str(out), "--quiet", "--checkpoint-every", "1"]) == 130
+    monkeypatch.undo()
+    capsys.readouterr()
+    assert main(["run", str(tiny), "--out", str(tmp_path / "out"), "--quiet", "--vtk-every", "0", "--json"]) == 0
+    captured = capsys.readouterr()
+    assert "holds a killed run's checkpoint that is not this run's" in captured.err and "kept" in captured.err
+    assert json.loads(captured.out)["resumed_from_step"] is None
+    assert len([p for p in out.iterdir() if p.name.startswith(".tbem-run-")]) == 1
+    assert main(["run", str(case), "--out", str(out), "--quiet", "--overwrite", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["resumed_from_step"] == 16
+    _interrupt_at(monkeypatch, 20)
+    assert main(["run", str(case), "--out", str(out), "--quiet", "--overwrite", "--checkpoint-every", "1"]) == 130
+    monkeypatch.undo()
+    assert main(["run", str(tiny), "--out", str(out), "--quiet", "--overwrite", "--vtk-every", "0"]) == 0
+    assert [p.name for p in out.iterdir() if p.name.startswith(".")] == []
+
+
+def test_a_claimed_stage_is_never_removed_by_a_run_that_saw_it_dead(tiny, tmp_path, capsys, monkeypatch):
+    """The race of two runs in one folder: one lists a killed run's stage as dead, the other takes it
+    over (renamed under the owner file's lock); the first one's removal then finds nothing to
+    remove, and a second claim fails."""
+    from tbem.io.run_output import _remove_dead, checkpoint_stages, claim_stage, discard_stage, stale_stages
+
     out = tmp_path / "out"
     _interrupt_at(monkeypatch, 20)
     assert main(["run", str(_checkpointed(tmp_path)), "--out", str(out), "--quiet", "--checkpoint-every", "1"]) == 130
-    monkeypatch.undo()
-    capsys.readouterr()
-    assert main(["run", str(tiny), "--out", str(out), "--quiet", "--vtk-every", "0", "--json"]) == 0
-    captured = capsys.readouterr()
-    assert "tbem: note: checkpoint" in captured.err and "is not this run's" in captured.err
-    assert json.loads(captured.out)["resumed_from_step"] is None
-    assert [p.name for p in out.iterdir() if p.name.startswith(".")] == []
+    (dead,) = stale_stages(out)
+    assert checkpoint_stages(out) == [dead]
+    taken = claim_stage(dead)
+    assert taken is not None and taken != dead and not dead.exists()
+    _remove_dead(dead)  # what the other run does with its stale list
+    assert claim_stage(dead) is None and claim_stage(taken) is None  # live: its lock is held
+    assert (taken / ".checkpoint.pkl").is_file() and stale_stages(out) == []
+    discard_stage(taken)

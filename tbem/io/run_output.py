@@ -102,38 +102,80 @@ def stale_stages(out_dir) -> list[Path]:
     return out
 
 
-def _own(stage: Path) -> None:
-    """Make this process the owner of ``stage``: a fresh owner file, locked, moved into it (over a
-    dead run's), so that the stage is never seen unlocked while this process lives."""
+def _owner_record() -> str:
     import socket
-    import tempfile
 
-    fd, name = tempfile.mkstemp(prefix=".tbem-owner-", dir=stage.parent)  # not a stage name: never inspected
-    os.close(fd)
-    handle = _try_lock(name)
-    if handle is not None:
-        handle.write(json.dumps({"host": socket.gethostname(), "pid": os.getpid(), "tbem_version": __version__}))
-        handle.flush()
-        _stage_locks[str(stage)] = handle
-    os.replace(name, stage / STAGE_OWNER)
+    return json.dumps({"host": socket.gethostname(), "pid": os.getpid(), "tbem_version": __version__})
 
 
-def stage_folder(out_dir) -> Path:
+def _claim(stage: Path, name: str):
+    """Take a dead run's stage: lock its owner file, then rename the stage to ``name`` in the same
+    folder while holding the lock. Returns (new path, the locked handle), or None where the stage
+    is live, gone, or taken by another process first. Holding the lock across the rename is what
+    makes it safe: two processes cannot both lock the file, and one that listed the stage as
+    dead earlier finds it locked or renamed, so a claimed stage is never deleted or claimed
+    twice."""
+    try:
+        handle = _try_lock(stage / STAGE_OWNER) if (stage / STAGE_OWNER).is_file() else None
+    except OSError:
+        return None
+    if handle is None:
+        return None
+    target = stage.parent / name
+    try:
+        os.rename(stage, target)
+    except OSError:
+        handle.close()
+        return None
+    return target, handle
+
+
+#: Prefix of a dead stage being removed (not a stage name: never listed or published).
+TRASH_PREFIX = ".tbem-trash-"
+
+
+def _remove_dead(stage: Path) -> None:
+    """Remove a dead run's stage, claimed first (:func:`_claim`) so that a stage another process
+    has just taken over is left alone."""
+    import uuid
+
+    claimed = _claim(stage, TRASH_PREFIX + uuid.uuid4().hex[:12])
+    if claimed is not None:
+        import shutil
+
+        shutil.rmtree(claimed[0], ignore_errors=True)
+        claimed[1].close()
+
+
+def stage_folder(out_dir, *, keep_checkpoints: bool = True) -> Path:
     """A fresh hidden folder inside ``out_dir`` (created) in which a run writes its outputs until
     :func:`publish` moves them into ``out_dir``: an interrupted run leaves the old outputs whole.
 
     The stage's owner file is locked by this process until :func:`discard_stage` (or the process's
     end) and moved into the stage already locked, so a stage is never seen unlocked while its run
     lives. The stages that dead runs left in ``out_dir`` are removed first (:func:`stale_stages`),
-    but for those this process has taken over (:func:`adopt_stage`)."""
+    but for those that hold a checkpoint (:data:`STAGE_CHECKPOINT`) unless ``keep_checkpoints``
+    is False: another case's run in the folder does not throw a killed run's progress away."""
     import tempfile
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     for stale in stale_stages(out_dir):
-        discard_stage(stale)
+        if not (keep_checkpoints and (stale / STAGE_CHECKPOINT).is_file()):
+            _remove_dead(stale)
+    for trash in out_dir.glob(TRASH_PREFIX + "*"):  # a removal cut short
+        import shutil
+
+        shutil.rmtree(trash, ignore_errors=True)
     stage = Path(tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=out_dir))
-    _own(stage)
+    fd, name = tempfile.mkstemp(prefix=".tbem-owner-", dir=out_dir)  # not a stage name: never inspected
+    os.close(fd)
+    handle = _try_lock(name)
+    if handle is not None:
+        handle.write(_owner_record())
+        handle.flush()
+        _stage_locks[str(stage)] = handle
+    os.replace(name, stage / STAGE_OWNER)
     return stage
 
 
@@ -142,16 +184,30 @@ def stage_folder(out_dir) -> Path:
 STAGE_CHECKPOINT = ".checkpoint.pkl"
 
 
-def resumable_stage(out_dir) -> Path | None:
-    """The most recent dead run's stage in ``out_dir`` that holds a checkpoint, now owned by this
-    process (its owner file replaced by a locked one of ours), or None. The caller resumes from
-    ``stage / STAGE_CHECKPOINT`` or discards the stage."""
+def checkpoint_stages(out_dir) -> list[Path]:
+    """The dead runs' stages in ``out_dir`` that hold a checkpoint, the most recent first."""
     found = [s for s in stale_stages(out_dir) if (s / STAGE_CHECKPOINT).is_file()]
-    if not found:
+    return sorted(found, key=lambda s: (s / STAGE_CHECKPOINT).stat().st_mtime, reverse=True)
+
+
+def claim_stage(stage) -> Path | None:
+    """Take over a dead run's stage (:func:`checkpoint_stages`) for this process: it is renamed
+    to a fresh stage name under its owner file's lock (:func:`_claim`), the owner record is
+    rewritten, and the stage is this process's until :func:`publish`, :func:`release_stage` or
+    :func:`discard_stage`. None where another process took it first."""
+    import uuid
+
+    stage = Path(stage)
+    claimed = _claim(stage, STAGE_PREFIX + uuid.uuid4().hex[:12])
+    if claimed is None:
         return None
-    stage = max(found, key=lambda s: (s / STAGE_CHECKPOINT).stat().st_mtime)
-    _own(stage)
-    return stage
+    target, handle = claimed
+    handle.seek(0)
+    handle.truncate()
+    handle.write(_owner_record())
+    handle.flush()
+    _stage_locks[str(target)] = handle
+    return target
 
 
 def publish(stage, out_dir, old=(), *, paths=None) -> dict:
@@ -161,8 +217,11 @@ def publish(stage, out_dir, old=(), *, paths=None) -> dict:
     stage, out_dir = Path(stage), Path(out_dir)
     remove_outputs(old)
     hidden = {Path(STAGE_OWNER), Path(STAGE_CHECKPOINT)}
-    staged = sorted((p for p in stage.rglob("*") if p.is_file() and p.relative_to(stage) not in hidden),
-                    key=lambda p: p.name == "summary.json")
+
+    def published(p: Path) -> bool:  # not the stage's own files, nor an atomic write a kill cut short
+        return p.is_file() and p.relative_to(stage) not in hidden and ".tmp-" not in p.name
+
+    staged = sorted((p for p in stage.rglob("*") if published(p)), key=lambda p: p.name == "summary.json")
     for path in staged:
         target = out_dir / path.relative_to(stage)
         target.parent.mkdir(parents=True, exist_ok=True)
@@ -264,22 +323,43 @@ class RunWriter:
             self.snapshot(record)
 
     def state(self) -> dict:
-        """What the writer has gathered so far (series entries, wake snapshots): for a checkpoint."""
-        return {"body_entries": list(self.body_entries), "wake_entries": list(self.wake_entries),
+        """What the writer has gathered so far (series entries, wake snapshots) and its settings:
+        for a checkpoint."""
+        return {"settings": self._settings(), "body_entries": list(self.body_entries),
+                "wake_entries": list(self.wake_entries),
                 "wake_snapshots": None if self.wake is None else list(self.wake.snapshots)}
 
-    def restore(self, state: dict) -> bool:
-        """Take back :meth:`state`; False (and nothing changed) if a snapshot it lists is no longer
-        on disk or the wake records do not fit this writer."""
-        files = [name for _, name in state["body_entries"] + state["wake_entries"]]
-        if not all((self.vtk_dir / name).is_file() for name in files):
-            return False
-        if (state["wake_snapshots"] is None) != (self.wake is None):
-            return False
+    def _settings(self) -> dict:
+        return {"vtk_every": self.vtk_every, "wake_every": None if self.wake is None else self.wake.every,
+                "num_steps": self.num_steps}
+
+    def unrestorable(self, state: dict) -> str | None:
+        """Why :meth:`restore` cannot take ``state`` (other settings, VTK snapshots no longer on
+        disk), or None."""
+        if state.get("settings") != self._settings():
+            return f"it was written with other output settings ({state.get('settings')}, here {self._settings()})"
+        missing = [name for _, name in state["body_entries"] + state["wake_entries"]
+                   if not (self.vtk_dir / name).is_file()]
+        if missing:
+            return f"{len(missing)} of the VTK snapshots it lists are gone ({missing[0]}, ...)"
+        return None
+
+    def restore(self, state: dict) -> None:
+        """Take back :meth:`state` (check :meth:`unrestorable` first); the VTK snapshots in the
+        folder that it does not list (a killed run's beyond its checkpoint, atomic writes cut short)
+        are removed."""
+        reason = self.unrestorable(state)
+        if reason is not None:
+            raise ValueError(reason)
         self.body_entries, self.wake_entries = list(state["body_entries"]), list(state["wake_entries"])
         if self.wake is not None:
             self.wake.snapshots = list(state["wake_snapshots"])
-        return True
+        listed = {name for _, name in self.body_entries + self.wake_entries}
+        if self.vtk_dir.is_dir():
+            for path in self.vtk_dir.iterdir():
+                ours = path.suffix in (".vtp", ".pvd") or ".tmp-" in path.name
+                if ours and path.is_file() and path.name not in listed:
+                    path.unlink(missing_ok=True)
 
     def finish(self, sim, summary: dict) -> dict:
         """Write the series files, history.nc, wake.nc and (last) summary.json; return the paths."""
@@ -310,37 +390,48 @@ class RunWriter:
 
 
 def write_checkpoint(path, sim, writer) -> None:
-    """Write the state of ``sim`` (:meth:`tbem.unsteady.Simulation.checkpoint`) and of its
-    :class:`RunWriter` to ``path``, atomically."""
-    state = {"simulation": sim.checkpoint(), "writer": writer.state()}
+    """Write the state of ``sim`` (:meth:`tbem.unsteady.Simulation.checkpoint`: its fingerprint
+    first) and then of its :class:`RunWriter` to ``path``, atomically."""
+    data = sim.checkpoint() + pickle.dumps(writer.state(), protocol=pickle.HIGHEST_PROTOCOL)
     with atomic_path(path) as tmp:
-        tmp.write_bytes(pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
+        tmp.write_bytes(data)
 
 
 def resume_from_checkpoint(path, sim, writer) -> bool:
     """Restore a fresh ``sim`` and its ``writer`` from the checkpoint file ``path``; False, with a
-    warning that says why and nothing changed, where it does not belong to them (another case or
-    tbem version, a damaged file, VTK snapshots that are gone)."""
+    warning that says why and nothing changed, where it does not belong to them (another case,
+    body or tbem version, other output settings, a damaged file, VTK snapshots that are gone)."""
+    import io
+
+    from tbem.unsteady import CheckpointMismatch, checkpoint_fingerprint
+
     path = Path(path)
-    from tbem.unsteady import CheckpointMismatch
+
+    def refuse(why):
+        warnings.warn(f"checkpoint {path} {why}; the run starts from step 0", stacklevel=3)
+        return False
 
     try:
-        state = pickle.loads(path.read_bytes())
-        data, writer_state = state["simulation"], state["writer"]
-    except Exception as exc:
-        warnings.warn(f"checkpoint {path} is damaged ({type(exc).__name__}: {exc}); the run starts from step 0",
-                      stacklevel=3)
-        return False
+        data = path.read_bytes()
+        checkpoint_fingerprint(data)
+    except (OSError, CheckpointMismatch) as exc:
+        return refuse(f"is damaged ({exc})")
     try:
-        sim.checked_checkpoint(data)  # before the writer takes its part: nothing changes if it does not fit
+        sim.check_checkpoint(data)
     except CheckpointMismatch as exc:
-        warnings.warn(f"checkpoint {path} is not this run's ({exc}); the run starts from step 0", stacklevel=3)
-        return False
-    if not writer.restore(writer_state):
-        warnings.warn(f"checkpoint {path}: the VTK snapshots it lists are gone; the run starts from step 0",
-                      stacklevel=3)
-        return False
-    sim.restore(data)
+        return refuse(f"is not this run's ({exc})")
+    try:
+        stream = io.BytesIO(data)
+        for _ in range(2):
+            pickle.load(stream)  # the simulation's fingerprint and state
+        writer_state = pickle.load(stream)
+    except Exception as exc:
+        return refuse(f"is damaged ({type(exc).__name__}: {exc})")
+    reason = writer.unrestorable(writer_state)
+    if reason is not None:
+        return refuse(f"does not fit this run's outputs: {reason}")
+    sim.restore(data)  # the payload unpickled above: it cannot fail now
+    writer.restore(writer_state)
     return True
 
 
@@ -358,7 +449,7 @@ def checkpointing(progress, sim, writer, path, every: int):
 
 
 def run_case(case, out_dir, *, vtk_every: int = 0, wake_every: int = 0, backend: str = "taichi", progress=None,
-             checkpoint=None, checkpoint_periods: int = 1) -> dict:
+             checkpoint=None, checkpoint_periods: int = 1, remove_checkpoint: bool = True) -> dict:
     """Run ``case`` (a :class:`tbem.config.Case`) and write its run folder, as ``tbem run`` does:
     summary.json (last, on success), history.nc, wake.nc and the VTK series. Returns the summary.
 
@@ -371,7 +462,8 @@ def run_case(case, out_dir, *, vtk_every: int = 0, wake_every: int = 0, backend:
     finds a checkpoint of the same case (and tbem version) there continues from it instead of
     starting over: a killed run loses at most that many periods, and its results are bitwise
     those of an uninterrupted run. The file is removed when the run ends, whether it finished
-    or diverged. A checkpoint that does not fit (another case, a damaged file, VTK snapshots that
+    or diverged (on success only if ``remove_checkpoint``: a sweep's worker removes it once the
+    case's record is written). A run of one period writes none. A checkpoint that does not fit (another case, a damaged file, VTK snapshots that
     are gone) is ignored with a warning. ``summary["resumed_from_step"]`` says where the run
     resumed (None: it ran from the start); its ``seconds_steps`` include the killed part's.
     """
@@ -383,16 +475,17 @@ def run_case(case, out_dir, *, vtk_every: int = 0, wake_every: int = 0, backend:
     sim = Simulation(case, backend=backend)
     writer_args = dict(vtk_every=vtk_every, num_steps=sim.num_steps, case=case.to_dict(), wake_every=wake_every,
                        steps_per_period=case.numerics.steps_per_period, wake_attrs=wake_attributes(sim))
+    from tbem.validation import require_int
+
     checkpoint = None if checkpoint is None else Path(checkpoint)
-    every = int(checkpoint_periods) * case.numerics.steps_per_period
+    every = require_int("checkpoint_periods", checkpoint_periods, minimum=1) * case.numerics.steps_per_period
     resumed = None
     if checkpoint is not None and checkpoint.is_file():
         writer = RunWriter(out_dir, **writer_args)  # removes an old summary only: VTK snapshots stay for it
         if resume_from_checkpoint(checkpoint, sim, writer):
             resumed = sim.n
-            # The killed run's outputs beyond its checkpoint go; the snapshots the restored writer lists stay.
-            kept = {writer.vtk_dir / name for _, name in writer.body_entries + writer.wake_entries}
-            remove_outputs(p for p in existing_outputs(out_dir) if p not in kept)
+            # The killed run's outputs beyond its checkpoint go (the writer removed its unlisted snapshots).
+            remove_outputs(p for p in existing_outputs(out_dir) if p.parent != writer.vtk_dir)
     if resumed is None:
         remove_outputs(existing_outputs(out_dir))
         writer = RunWriter(out_dir, **writer_args)
@@ -405,6 +498,6 @@ def run_case(case, out_dir, *, vtk_every: int = 0, wake_every: int = 0, backend:
         raise
     result = make_summary(sim)
     writer.finish(sim, result)
-    if checkpoint is not None:
+    if checkpoint is not None and remove_checkpoint:
         checkpoint.unlink(missing_ok=True)
     return result

@@ -167,6 +167,32 @@ def _clean_tmp(out: Path) -> None:
                 path.unlink(missing_ok=True)
 
 
+def _checkpoints(sweep: Sweep, out: Path, todo) -> int:
+    """Remove the checkpoints in ``OUT/.sweep-checkpoints/`` of cases that are not the sweep's (a
+    replaced sweep's); return how many of the cases to run have one that this tbem wrote for
+    them (the others start over: the worker's run says why)."""
+    from tbem.unsteady import CheckpointMismatch, checkpoint_fingerprint
+
+    folder = out / ".sweep-checkpoints"
+    if not folder.is_dir():
+        return 0
+    mine = {p.hash for p in sweep.points}
+    for path in folder.iterdir():
+        if path.stem not in mine:
+            path.unlink(missing_ok=True)
+    count = 0
+    for point in todo:
+        path = checkpoint_path(out, point.hash)
+        try:
+            with open(path, "rb") as f:
+                saved = checkpoint_fingerprint(f.read())
+        except (OSError, CheckpointMismatch):
+            continue
+        count += (saved.get("tbem_version") == __version__
+                  and saved.get("case") == json.dumps(point.case.to_dict(), sort_keys=True))
+    return count
+
+
 #: The file that names the sweep an output folder holds.
 SWEEP_FILE = "sweep.json"
 
@@ -306,7 +332,7 @@ def run_sweep(sweep, out, *, workers: int | None = None, scheduler: str | None =
             report.executor = (f"local, {min(workers, max(len(todo), 1))} worker process(es)" if not remote else
                                f"dask, scheduler {scheduler or _address(client)}")
             points = {point.hash: point for point in todo}
-            report.resuming = sum(checkpoint_path(out, p.hash).is_file() for p in todo)
+            report.resuming = _checkpoints(sweep, out, todo)
             tasks = [{"hash": p.hash, "case": p.case.to_dict(), "axes": p.values, "out": str(out), "token": token}
                      for p in todo]
             t0 = time.perf_counter()

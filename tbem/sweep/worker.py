@@ -85,7 +85,9 @@ def run_point(task: dict) -> dict:
     t0 = time.perf_counter()
     summary, error = None, None
     try:
-        summary = run_case(Case.from_dict(task["case"]), tmp, checkpoint=checkpoint_path(out, digest))
+        # The checkpoint goes only once the record is written (below): a kill in between must not lose the case.
+        summary = run_case(Case.from_dict(task["case"]), tmp, checkpoint=checkpoint_path(out, digest),
+                           remove_checkpoint=False)
     except (SimulationDiverged, InputError) as exc:  # the case's own failure: its message says it all
         error = f"{type(exc).__name__}: {exc}"
     except Exception as exc:  # anything else may be a tbem bug: keep the traceback in the record
@@ -103,4 +105,5 @@ def run_point(task: dict) -> dict:
     else:
         shutil.rmtree(tmp, ignore_errors=True)
     write_record(out, record)
+    checkpoint_path(out, digest).unlink(missing_ok=True)
     return record
