@@ -4,8 +4,11 @@ Case: the default kinematics (s/c = 4, h0 = c, St = 0.3, pitch 30 deg at +90 deg
 step that converge it (N_c = 48 per side, N_s = 30, 80 steps a period, 4 periods, free wake).
 It prints the Taichi start-up and the kernel compilation separately (the offline cache makes the
 second process's compilation cheap), then for each setting the wall time, the time per period,
-the peak RSS, C_T and eta; with ``--direct`` also the same case with ``fast_wake = "off"`` and
-the ratio. Each setting runs in its own process (spawned), so the peak memory is its own.
+the peak RSS, C_T and eta, and the memory against the wake's size: the resident set at the end of
+each period against the wake panels then, with the growth per wake panel fitted over the periods
+(the far field's memory is O(N): a constant number of bytes per panel); with ``--direct`` also the
+same case with ``fast_wake = "off"`` and the ratio. Each setting runs in its own process (spawned),
+so the peak memory is its own.
 
 Usage::
 
@@ -37,15 +40,29 @@ def _run(queue, nc, ns, nsp, periods, fast_wake, symmetry):
     case = Case(numerics=NumericsConfig(chordwise=nc, spanwise=ns, steps_per_period=nsp, periods=periods,
                                         fast_wake=fast_wake, mid_span_symmetry=symmetry))
     sim = Simulation(case)
+    memory = []  # (wake panels, resident MiB, peak MiB) at the end of each period
     t0 = time.perf_counter()
-    sim.run()
+    for _ in range(periods):
+        for _ in range(nsp):
+            sim.step()
+        memory.append((sim.wake.num_rows * sim.num_strips, _resident_mib(),
+                       resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024))
     wall = time.perf_counter() - t0 + sim.setup_seconds
     s = summary(sim)
     queue.put({"fast_wake": fast_wake, "symmetry": symmetry, "init_s": t_init, "compile_s": t_compile,
                "wall_s": wall, "setup_s": sim.setup_seconds,
                "period_s": [float(sim.step_seconds[p * nsp:(p + 1) * nsp].sum()) for p in range(periods)],
                "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "C_T": s["C_T"],
-               "eta": s["eta"], "wake_panels": s["wake_panels"], "phases_s": sim.phase_seconds})
+               "eta": s["eta"], "wake_panels": s["wake_panels"], "phases_s": sim.phase_seconds, "memory": memory})
+
+
+def _resident_mib() -> float:
+    """The process's resident set now (VmRSS), MiB; NaN where /proc is not there."""
+    try:
+        with open("/proc/self/status") as f:
+            return next(float(line.split()[1]) / 1024 for line in f if line.startswith("VmRSS:"))
+    except (OSError, StopIteration):
+        return float("nan")
 
 
 def run(nc, ns, nsp, periods, fast_wake="auto", symmetry="auto"):
@@ -78,7 +95,16 @@ def main(argv=None):
         print(f"  wall {r['wall_s']:.1f} s (setup {r['setup_s']:.1f} s), per period "
               f"{', '.join(f'{x:.1f}' for x in r['period_s'])} s, peak RSS {r['peak_rss_mib']:.0f} MiB")
         print(f"  phases [s]: {', '.join(f'{k} {v:.1f}' for k, v in r['phases_s'].items())}")
-        print(f"  C_T = {r['C_T']:.5f}, eta = {r['eta']:.5f}", flush=True)
+        print(f"  C_T = {r['C_T']:.5f}, eta = {r['eta']:.5f}")
+        rows = r["memory"]
+        print("  memory against the wake: " + "; ".join(f"{n} panels {rss:.0f} MiB (peak {peak:.0f})"
+                                                         for n, rss, peak in rows))
+        if len(rows) >= 2:
+            import numpy as np
+
+            n, rss = np.array([x[0] for x in rows], float), np.array([x[1] for x in rows])
+            slope, base = np.polyfit(n, rss, 1)
+            print(f"  fit over the periods: {base:.0f} MiB + {slope * 1024:.2f} KiB a wake panel", flush=True)
     if len(results) == 2:
         a, b = results
         print(f"ratio direct / fast: {b['wall_s'] / a['wall_s']:.2f} (wall); C_T {a['C_T'] / b['C_T'] - 1:+.4%}, "
