@@ -313,15 +313,18 @@ def _resume(out: Path, sim, writer_args: dict, *, overwrite: bool):
     any reason a checkpoint of this run could not be taken."""
     import warnings
 
-    from tbem.io.run_output import (STAGE_CHECKPOINT, RunWriter, checkpoint_stages, claim_stage, discard_stage,
-                                    resume_from_checkpoint, stage_folder)
+    from tbem.io.run_output import (NOT_THIS_RUN, STAGE_CHECKPOINT, RunWriter, checkpoint_stages, claim_stage,
+                                    discard_stage, release_stage, resume_from_checkpoint, stage_folder)
     from tbem.unsteady import CheckpointMismatch
 
     for candidate in checkpoint_stages(out):
         try:
             data = (candidate / STAGE_CHECKPOINT).read_bytes()
+        except OSError:  # taken or removed by another run meanwhile
+            continue
+        try:
             sim.check_checkpoint(data)
-        except (OSError, CheckpointMismatch) as exc:
+        except CheckpointMismatch as exc:
             if not overwrite:
                 print(f"tbem: note: {candidate.name} in --out holds a killed run's checkpoint that is not this run's "
                       f"({exc}); kept (--overwrite removes it)", file=sys.stderr)
@@ -332,12 +335,17 @@ def _resume(out: Path, sim, writer_args: dict, *, overwrite: bool):
         writer = RunWriter(stage, **writer_args)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            ok = resume_from_checkpoint(stage / STAGE_CHECKPOINT, sim, writer)
+            verdict = resume_from_checkpoint(stage / STAGE_CHECKPOINT, sim, writer)
         for w in caught:
             print(f"tbem: note: {w.message}", file=sys.stderr)
-        if ok:
+        if verdict is None:
             return stage, writer, sim.n
-        discard_stage(stage)
+        if verdict == NOT_THIS_RUN and not overwrite:  # e.g. the same case with other output options: kept
+            release_stage(stage)
+            print(f"tbem: note: {stage.name} keeps that checkpoint for the command that wrote it (--overwrite "
+                  "removes it)", file=sys.stderr)
+        else:
+            discard_stage(stage)
     stage = stage_folder(out, keep_checkpoints=not overwrite)
     return stage, RunWriter(stage, **writer_args), None
 
@@ -424,7 +432,10 @@ def _run_unsteady(args) -> int:
     try:
         paths = publish(stage, args.out, old, paths=writer.finish(sim, summary))
     except BaseException:
-        discard_stage(stage)
+        if checkpoint.is_file():  # e.g. a full disk at the end: the checkpoint stays for a retry
+            release_stage(stage)
+        else:
+            discard_stage(stage)
         raise
     if args.json:
         print(json.dumps({**summary, "outputs": {k: str(v) for k, v in paths.items()}}))

@@ -210,9 +210,15 @@ def test_a_sweep_case_continues_from_its_checkpoint(tmp_path):
 
     assert json.loads((out / "runs" / digest / "summary.json").read_text())["resumed_from_step"] == 12
     assert not ckpt.exists()
+    import os
+
     stale, other = checkpoint_path(out, digest), checkpoint_path(out, "0" * 16)
-    stale.write_bytes(b"x")
+    stale.write_bytes(b"x")  # newer than the case's record: a retried case's (--retry-failed), kept
     other.write_bytes(b"y")
+    _clean_tmp(out)
+    assert stale.exists() and other.exists()
+    record_time = (out / "cases" / f"{digest}.json").stat().st_mtime
+    os.utime(stale, (record_time - 10, record_time - 10))  # older than the record: the case ended after it
     _clean_tmp(out)
     assert not stale.exists() and other.exists()  # the driver removes the other sweeps' after planning
 

@@ -632,18 +632,24 @@ def test_a_run_killed_with_sigkill_continues_from_its_checkpoint(tmp_path, capsy
     assert [p.name for p in out.iterdir() if p.name.startswith(".")] == []
 
 
-def test_a_checkpoint_of_another_case_is_kept_with_a_note(tiny, tmp_path, capsys, monkeypatch):
-    """A run of another case in the folder leaves a killed run's checkpoint where it is (and says
-    so), the killed run then continues from it; --overwrite removes such a checkpoint."""
+@pytest.mark.parametrize("other, note", [
+    ("tiny", "holds a killed run's checkpoint that is not this run's"),  # another case
+    ("vtk", "other output settings"),  # the same case with other --vtk-every: a mixed series otherwise
+])
+def test_another_run_in_the_folder_keeps_the_checkpoint(tiny, tmp_path, capsys, monkeypatch, other, note):
+    """A run of another case in the folder, or of the same case with other output options, starts
+    over and leaves a killed run's checkpoint where it is (with a note); the killed run's own
+    command then continues from it, and --overwrite removes a checkpoint that is not the run's."""
     out = tmp_path / "out"
     case = _checkpointed(tmp_path)
     _interrupt_at(monkeypatch, 20)
     assert main(["run", str(case), "--out", str(out), "--quiet", "--checkpoint-every", "1"]) == 130
     monkeypatch.undo()
     capsys.readouterr()
-    assert main(["run", str(tiny), "--out", str(tmp_path / "out"), "--quiet", "--vtk-every", "0", "--json"]) == 0
+    args = [str(tiny), "--vtk-every", "0"] if other == "tiny" else [str(case), "--vtk-every", "3"]
+    assert main(["run"] + args + ["--out", str(out), "--quiet", "--json"]) == 0
     captured = capsys.readouterr()
-    assert "holds a killed run's checkpoint that is not this run's" in captured.err and "kept" in captured.err
+    assert note in captured.err and "(--overwrite removes it)" in captured.err
     assert json.loads(captured.out)["resumed_from_step"] is None
     assert len([p for p in out.iterdir() if p.name.startswith(".tbem-run-")]) == 1
     assert main(["run", str(case), "--out", str(out), "--quiet", "--overwrite", "--json"]) == 0
@@ -651,7 +657,7 @@ def test_a_checkpoint_of_another_case_is_kept_with_a_note(tiny, tmp_path, capsys
     _interrupt_at(monkeypatch, 20)
     assert main(["run", str(case), "--out", str(out), "--quiet", "--overwrite", "--checkpoint-every", "1"]) == 130
     monkeypatch.undo()
-    assert main(["run", str(tiny), "--out", str(out), "--quiet", "--overwrite", "--vtk-every", "0"]) == 0
+    assert main(["run"] + args + ["--out", str(out), "--quiet", "--overwrite"]) == 0
     assert [p.name for p in out.iterdir() if p.name.startswith(".")] == []
 
 

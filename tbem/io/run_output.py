@@ -73,7 +73,7 @@ def _try_lock(path):
         import fcntl
     except ImportError:  # pragma: no cover - not POSIX
         return None
-    handle = open(path, "a+")
+    handle = open(path, "r+")  # never creates it: a missing owner file is a stage being removed, not a dead one
     try:
         fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:
@@ -186,8 +186,13 @@ STAGE_CHECKPOINT = ".checkpoint.pkl"
 
 def checkpoint_stages(out_dir) -> list[Path]:
     """The dead runs' stages in ``out_dir`` that hold a checkpoint, the most recent first."""
-    found = [s for s in stale_stages(out_dir) if (s / STAGE_CHECKPOINT).is_file()]
-    return sorted(found, key=lambda s: (s / STAGE_CHECKPOINT).stat().st_mtime, reverse=True)
+    found = []
+    for stage in stale_stages(out_dir):
+        try:
+            found.append(((stage / STAGE_CHECKPOINT).stat().st_mtime, stage))
+        except OSError:  # none, or the stage was just claimed or removed by another run
+            continue
+    return [stage for _, stage in sorted(found, reverse=True)]
 
 
 def claim_stage(stage) -> Path | None:
@@ -243,10 +248,20 @@ def discard_stage(stage) -> None:
     owner lock if this process holds it."""
     import shutil
 
+    import uuid
+
+    stage = Path(stage)
     handle = _stage_locks.pop(str(stage), None)
+    if handle is not None:  # moved out of the stages' names under the lock: never seen dead with its checkpoint
+        trash = stage.parent / (TRASH_PREFIX + uuid.uuid4().hex[:12])
+        try:
+            os.rename(stage, trash)
+            stage = trash
+        except OSError:
+            pass
+    shutil.rmtree(stage, ignore_errors=True)
     if handle is not None:
         handle.close()
-    shutil.rmtree(stage, ignore_errors=True)
 
 
 def pvd_text(entries: list[tuple[float, str]] | list[tuple[float, str, int]]) -> str:
@@ -397,42 +412,52 @@ def write_checkpoint(path, sim, writer) -> None:
         tmp.write_bytes(data)
 
 
-def resume_from_checkpoint(path, sim, writer) -> bool:
-    """Restore a fresh ``sim`` and its ``writer`` from the checkpoint file ``path``; False, with a
-    warning that says why and nothing changed, where it does not belong to them (another case,
-    body or tbem version, other output settings, a damaged file, VTK snapshots that are gone)."""
+#: Verdicts of :func:`resume_from_checkpoint` that leave the checkpoint usable by the run it belongs to.
+NOT_THIS_RUN = "not this run's"
+
+
+def resume_from_checkpoint(path, sim, writer) -> str | None:
+    """Restore a fresh ``sim`` and its ``writer`` from the checkpoint file ``path``. Returns None
+    when they continue from it; otherwise, with a warning that says why and nothing changed,
+    :data:`NOT_THIS_RUN` (another case, body or tbem version, other output settings: the
+    checkpoint is good for its own run) or "damaged" (unreadable, or VTK snapshots it lists are
+    gone: it is good for nothing)."""
     import io
 
     from tbem.unsteady import CheckpointMismatch, checkpoint_fingerprint
 
     path = Path(path)
 
-    def refuse(why):
+    def refuse(verdict, why):
         warnings.warn(f"checkpoint {path} {why}; the run starts from step 0", stacklevel=3)
-        return False
+        return verdict
 
     try:
         data = path.read_bytes()
         checkpoint_fingerprint(data)
     except (OSError, CheckpointMismatch) as exc:
-        return refuse(f"is damaged ({exc})")
+        return refuse("damaged", f"is damaged ({exc})")
     try:
         sim.check_checkpoint(data)
     except CheckpointMismatch as exc:
-        return refuse(f"is not this run's ({exc})")
+        return refuse(NOT_THIS_RUN, f"is not this run's ({exc})")
     try:
         stream = io.BytesIO(data)
         for _ in range(2):
             pickle.load(stream)  # the simulation's fingerprint and state
         writer_state = pickle.load(stream)
+        reason = writer.unrestorable(writer_state)
     except Exception as exc:
-        return refuse(f"is damaged ({type(exc).__name__}: {exc})")
-    reason = writer.unrestorable(writer_state)
+        return refuse("damaged", f"is damaged ({type(exc).__name__}: {exc})")
     if reason is not None:
-        return refuse(f"does not fit this run's outputs: {reason}")
-    sim.restore(data)  # the payload unpickled above: it cannot fail now
+        gone = "VTK snapshots" in reason
+        return refuse("damaged" if gone else NOT_THIS_RUN, f"does not fit this run's outputs: {reason}")
+    try:
+        sim.restore(data)  # checks its payload before it changes anything
+    except CheckpointMismatch as exc:
+        return refuse("damaged", f"is damaged ({exc})")
     writer.restore(writer_state)
-    return True
+    return None
 
 
 def checkpointing(progress, sim, writer, path, every: int):
@@ -482,7 +507,7 @@ def run_case(case, out_dir, *, vtk_every: int = 0, wake_every: int = 0, backend:
     resumed = None
     if checkpoint is not None and checkpoint.is_file():
         writer = RunWriter(out_dir, **writer_args)  # removes an old summary only: VTK snapshots stay for it
-        if resume_from_checkpoint(checkpoint, sim, writer):
+        if resume_from_checkpoint(checkpoint, sim, writer) is None:
             resumed = sim.n
             # The killed run's outputs beyond its checkpoint go (the writer removed its unlisted snapshots).
             remove_outputs(p for p in existing_outputs(out_dir) if p.parent != writer.vtk_dir)

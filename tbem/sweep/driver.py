@@ -163,7 +163,12 @@ def _clean_tmp(out: Path) -> None:
     checkpoints = out / ".sweep-checkpoints"
     if checkpoints.is_dir():
         for path in checkpoints.iterdir():
-            if path.name.startswith(".") or (out / "cases" / f"{path.stem}.json").is_file():
+            record = out / "cases" / f"{path.stem}.json"
+            try:  # a record written after the checkpoint ends it (an older one: a failed case being retried)
+                done = record.stat().st_mtime >= path.stat().st_mtime
+            except OSError:
+                done = False
+            if path.name.startswith(".") or done:
                 path.unlink(missing_ok=True)
 
 
