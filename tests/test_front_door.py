@@ -678,3 +678,20 @@ def test_a_claimed_stage_is_never_removed_by_a_run_that_saw_it_dead(tiny, tmp_pa
     assert claim_stage(dead) is None and claim_stage(taken) is None  # live: its lock is held
     assert (taken / ".checkpoint.pkl").is_file() and stale_stages(out) == []
     discard_stage(taken)
+
+
+def test_a_stage_cut_short_before_it_was_named_is_removed(tmp_path):
+    """A run killed while it created its stage leaves a `.tbem-new-*` folder: the next run removes it
+    once its owner file is there and unlocked; one still being made (no owner file yet) stays."""
+    from tbem.io.run_output import NEW_PREFIX, STAGE_OWNER, discard_stage, stage_folder
+
+    out = tmp_path / "out"
+    dead, making = out / (NEW_PREFIX + "dead"), out / (NEW_PREFIX + "making")
+    dead.mkdir(parents=True)
+    (dead / STAGE_OWNER).write_text("{}")
+    making.mkdir()
+    (making / ".owner.tmp").write_text("")
+    stage = stage_folder(out)
+    assert not dead.exists() and making.exists() and (stage / STAGE_OWNER).is_file()
+    discard_stage(stage)
+    assert sorted(p.name for p in out.iterdir()) == [making.name]

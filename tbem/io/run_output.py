@@ -86,7 +86,7 @@ def stale_stages(out_dir) -> list[Path]:
     """The stage folders in ``out_dir`` whose run is dead: their owner file is not locked (a
     ``tbem run`` killed with SIGKILL, or a machine that lost power, leaves its stage behind). A
     stage whose owner file is locked belongs to a live run; one without an owner file (tbem 0.2.9
-    wrote none, and a new stage has none for an instant) is never listed."""
+    wrote none) is never listed."""
     out = []
     for stage in sorted(Path(out_dir).glob(STAGE_PREFIX + "*")):
         owner = stage / STAGE_OWNER
@@ -132,6 +132,8 @@ def _claim(stage: Path, name: str):
 
 #: Prefix of a dead stage being removed (not a stage name: never listed or published).
 TRASH_PREFIX = ".tbem-trash-"
+#: Prefix of a stage being created, until its owner file is locked (not a stage name either).
+NEW_PREFIX = ".tbem-new-"
 
 
 def _remove_dead(stage: Path) -> None:
@@ -152,11 +154,13 @@ def stage_folder(out_dir, *, keep_checkpoints: bool = True) -> Path:
     :func:`publish` moves them into ``out_dir``: an interrupted run leaves the old outputs whole.
 
     The stage's owner file is locked by this process until :func:`discard_stage` (or the process's
-    end) and moved into the stage already locked, so a stage is never seen unlocked while its run
-    lives. The stages that dead runs left in ``out_dir`` are removed first (:func:`stale_stages`),
+    end), and the stage gets its name only once that file is locked, so a stage is never seen
+    unlocked while its run lives. The stages that dead runs left in ``out_dir`` are removed first (:func:`stale_stages`),
     but for those that hold a checkpoint (:data:`STAGE_CHECKPOINT`) unless ``keep_checkpoints``
     is False: another case's run in the folder does not throw a killed run's progress away."""
+    import shutil
     import tempfile
+    import uuid
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -164,18 +168,24 @@ def stage_folder(out_dir, *, keep_checkpoints: bool = True) -> Path:
         if not (keep_checkpoints and (stale / STAGE_CHECKPOINT).is_file()):
             _remove_dead(stale)
     for trash in out_dir.glob(TRASH_PREFIX + "*"):  # a removal cut short
-        import shutil
-
         shutil.rmtree(trash, ignore_errors=True)
-    stage = Path(tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=out_dir))
-    fd, name = tempfile.mkstemp(prefix=".tbem-owner-", dir=out_dir)  # not a stage name: never inspected
-    os.close(fd)
-    handle = _try_lock(name)
+    for new in out_dir.glob(NEW_PREFIX + "*"):  # a stage whose run died before it was named
+        if (new / STAGE_OWNER).is_file():
+            _remove_dead(new)
+    # Built under another name with its owner file locked, then named: a stage name always has
+    # an owner file, locked while its run lives.
+    new = Path(tempfile.mkdtemp(prefix=NEW_PREFIX, dir=out_dir))
+    unnamed = new / ".owner.tmp"  # named the owner file only once locked: a clean-up never takes it
+    unnamed.touch()
+    handle = _try_lock(unnamed)
     if handle is not None:
         handle.write(_owner_record())
         handle.flush()
+    os.rename(unnamed, new / STAGE_OWNER)
+    stage = out_dir / (STAGE_PREFIX + uuid.uuid4().hex[:12])
+    os.rename(new, stage)
+    if handle is not None:
         _stage_locks[str(stage)] = handle
-    os.replace(name, stage / STAGE_OWNER)
     return stage
 
 
@@ -202,8 +212,14 @@ def claim_stage(stage) -> Path | None:
     :func:`discard_stage`. None where another process took it first."""
     import uuid
 
+    import time
+
     stage = Path(stage)
-    claimed = _claim(stage, STAGE_PREFIX + uuid.uuid4().hex[:12])
+    for _ in range(20):  # another run's probe (stale_stages) holds the lock for an instant
+        claimed = _claim(stage, STAGE_PREFIX + uuid.uuid4().hex[:12])
+        if claimed is not None or not stage.exists():
+            break
+        time.sleep(0.025)
     if claimed is None:
         return None
     target, handle = claimed
