@@ -251,3 +251,18 @@ def test_a_sweep_run_says_which_cases_continue(tmp_path):
     stray.write_bytes(b"y")
     run_sweep(path, out, workers=1)
     assert not stray.exists()
+
+
+def test_run_case_does_not_take_snapshots_another_run_rewrote(tmp_path):
+    """The VTK snapshots a checkpoint lists must be the ones its run wrote (by size): one rewritten by
+    another run under the same name makes the checkpoint good for nothing, and the run starts over."""
+    from tbem.io.run_output import run_case
+
+    ckpt = tmp_path / "out" / ".checkpoint"
+    with pytest.raises(_Killed):
+        run_case(_case(), tmp_path / "out", vtk_every=6, checkpoint=ckpt, progress=_kill_at(19))
+    (tmp_path / "out" / "vtk" / "body_000006.vtp").write_bytes(b"another run's")
+    with pytest.warns(UserWarning, match="gone or changed"):
+        summary = run_case(_case(), tmp_path / "out", vtk_every=6, checkpoint=ckpt)
+    assert summary["resumed_from_step"] is None and not ckpt.exists()
+    assert (tmp_path / "out" / "vtk" / "body_000006.vtp").stat().st_size > 100  # rewritten by the run

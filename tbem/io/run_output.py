@@ -356,9 +356,11 @@ class RunWriter:
     def state(self) -> dict:
         """What the writer has gathered so far (series entries, wake snapshots) and its settings:
         for a checkpoint."""
+        names = [name for _, name in self.body_entries + self.wake_entries]
         return {"settings": self._settings(), "body_entries": list(self.body_entries),
                 "wake_entries": list(self.wake_entries),
-                "wake_snapshots": None if self.wake is None else list(self.wake.snapshots)}
+                "wake_snapshots": None if self.wake is None else list(self.wake.snapshots),
+                "snapshot_sizes": {name: (self.vtk_dir / name).stat().st_size for name in names}}
 
     def _settings(self) -> dict:
         return {"vtk_every": self.vtk_every, "wake_every": None if self.wake is None else self.wake.every,
@@ -369,10 +371,15 @@ class RunWriter:
         disk), or None."""
         if state.get("settings") != self._settings():
             return f"it was written with other output settings ({state.get('settings')}, here {self._settings()})"
-        missing = [name for _, name in state["body_entries"] + state["wake_entries"]
-                   if not (self.vtk_dir / name).is_file()]
+        sizes = state["snapshot_sizes"]
+
+        def same(name):  # the file the checkpoint's run wrote, not another run's of the same name
+            path = self.vtk_dir / name
+            return path.is_file() and path.stat().st_size == sizes.get(name)
+
+        missing = [name for _, name in state["body_entries"] + state["wake_entries"] if not same(name)]
         if missing:
-            return f"{len(missing)} of the VTK snapshots it lists are gone ({missing[0]}, ...)"
+            return f"{len(missing)} of the VTK snapshots it lists are gone or changed ({missing[0]}, ...)"
         return None
 
     def restore(self, state: dict) -> None:
@@ -466,7 +473,7 @@ def resume_from_checkpoint(path, sim, writer) -> str | None:
     except Exception as exc:
         return refuse("damaged", f"is damaged ({type(exc).__name__}: {exc})")
     if reason is not None:
-        gone = "VTK snapshots" in reason
+        gone = "VTK snapshots" in reason  # good for nothing then
         return refuse("damaged" if gone else NOT_THIS_RUN, f"does not fit this run's outputs: {reason}")
     try:
         sim.restore(data)  # checks its payload before it changes anything
