@@ -21,6 +21,11 @@ from __future__ import annotations
 import json
 import os
 import pickle
+import shutil
+import socket
+import tempfile
+import time
+import uuid
 import warnings
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
@@ -103,7 +108,6 @@ def stale_stages(out_dir) -> list[Path]:
 
 
 def _owner_record() -> str:
-    import socket
 
     return json.dumps({"host": socket.gethostname(), "pid": os.getpid(), "tbem_version": __version__})
 
@@ -139,11 +143,9 @@ NEW_PREFIX = ".tbem-new-"
 def _remove_dead(stage: Path) -> None:
     """Remove a dead run's stage, claimed first (:func:`_claim`) so that a stage another process
     has just taken over is left alone."""
-    import uuid
 
     claimed = _claim(stage, TRASH_PREFIX + uuid.uuid4().hex[:12])
     if claimed is not None:
-        import shutil
 
         shutil.rmtree(claimed[0], ignore_errors=True)
         claimed[1].close()
@@ -158,9 +160,6 @@ def stage_folder(out_dir, *, keep_checkpoints: bool = True) -> Path:
     unlocked while its run lives. The stages that dead runs left in ``out_dir`` are removed first (:func:`stale_stages`),
     but for those that hold a checkpoint (:data:`STAGE_CHECKPOINT`) unless ``keep_checkpoints``
     is False: another case's run in the folder does not throw a killed run's progress away."""
-    import shutil
-    import tempfile
-    import uuid
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -210,9 +209,7 @@ def claim_stage(stage) -> Path | None:
     to a fresh stage name under its owner file's lock (:func:`_claim`), the owner record is
     rewritten, and the stage is this process's until :func:`publish`, :func:`release_stage` or
     :func:`discard_stage`. None where another process took it first."""
-    import uuid
 
-    import time
 
     stage = Path(stage)
     for _ in range(20):  # another run's probe (stale_stages) holds the lock for an instant
@@ -262,9 +259,7 @@ def release_stage(stage) -> None:
 def discard_stage(stage) -> None:
     """Remove a stage folder and whatever it holds (an interrupted run's outputs), releasing its
     owner lock if this process holds it."""
-    import shutil
 
-    import uuid
 
     stage = Path(stage)
     handle = _stage_locks.pop(str(stage), None)
