@@ -267,13 +267,26 @@ def _add_run(sub) -> None:
     p.set_defaults(handler=_run_unsteady)
 
 
+def _schedule(case):
+    """The case's step schedule (uniform, or refined near the active law's dwells, tbem.schedule),
+    built as the Simulation will build it: the heave, the pitch law, then the schedule."""
+    from tbem.heave import heave_from_case
+    from tbem.pitch_laws import PITCH_LAWS
+    from tbem.schedule import schedule_for
+
+    nm = case.numerics
+    dt = 1.0 / (case.frequency * nm.steps_per_period)
+    heave = heave_from_case(case, nm.steps_per_period * nm.periods * dt, dt)
+    return schedule_for(case, PITCH_LAWS[case.pitch.law].from_case(case, heave))
+
+
 def _require_run_memory(case) -> int:
     """The memory estimate of a run of ``case`` [bytes]; InputError naming the case's mesh and step
     keys, with what would fit, if it exceeds the memory available (before anything is allocated)."""
     from tbem.resources import available_memory, largest_panel_count, require_memory, simulation_memory
 
     nm = case.numerics
-    n, strips, steps = 2 * nm.chordwise * nm.spanwise, nm.spanwise, nm.steps_per_period * nm.periods
+    n, strips, steps = 2 * nm.chordwise * nm.spanwise, nm.spanwise, _schedule(case).times.size
     needed = simulation_memory(n, strips, steps)
     avail = available_memory()
     base, per_step = simulation_memory(n, strips, 0), simulation_memory(n, strips, 1) - simulation_memory(n, strips, 0)
@@ -362,12 +375,12 @@ def _run_unsteady(args) -> int:
     require_int("--wake-every", args.wake_every, minimum=0)
     require_int("--checkpoint-every", args.checkpoint_every, minimum=0)
     case = _load_case(args.case)
-    nsp = case.numerics.steps_per_period
-    vtk_every = max(1, nsp // 20) if args.vtk_every is None else args.vtk_every
     old = _check_out_dir(args.out, RUN_OUTPUTS, args.overwrite)
     _require_run_memory(case)  # Simulation checks again, in its own terms
     _init_backend(args)
     sim = Simulation(case, backend=args.backend)
+    nsp = sim.steps_per_period  # samples a period (more than steps_per_period with dwell refinement)
+    vtk_every = max(1, nsp // 20) if args.vtk_every is None else args.vtk_every
     _prepare_out_dir(args.out, [])
     # The run is written into a hidden stage inside --out and moved in when it ends: an interrupted
     # run leaves the old outputs (--overwrite) whole, and never a mix of old and new files. A dead
@@ -380,7 +393,8 @@ def _run_unsteady(args) -> int:
     info = sys.stderr if args.json else sys.stdout
     print(f"tbem {__version__} run: {case.wing.section}, s/c = {case.wing.span / case.wing.chord:g}, "
           f"h0/c = {case.heave.amplitude / case.wing.chord:g}, St = {case.strouhal:.4g}, k = {case.reduced_frequency:.4g}, "
-          f"{sim.panels_body.num_panels} panels, {sim.num_steps} steps ({case.numerics.periods} periods), "
+          f"{sim.panels_body.num_panels} panels, {sim.num_steps} steps ({case.numerics.periods} periods"
+          + ("" if sim.schedule.uniform else f"; dt / {sim.schedule.refinement} near the active law's dwells") + "), "
           f"{case.numerics.wake} wake", file=info, flush=True)
     if resumed is not None:
         print(f"  continuing a killed run from its checkpoint at step {resumed} of {sim.num_steps}", file=info,
@@ -485,22 +499,20 @@ def _toml_value(value) -> str:
 
 
 def _run_check(args) -> int:
-    from tbem.heave import heave_from_case
-    from tbem.pitch_laws import PITCH_LAWS
     from tbem.resources import available_memory
 
     case = _load_case(args.case)
     nm = case.numerics
-    steps = nm.steps_per_period * nm.periods
     dt = 1.0 / (case.frequency * nm.steps_per_period)
     body_panels = 2 * nm.chordwise * nm.spanwise
-    # The checks `tbem run` makes before it allocates: memory, the heave series, the pitch law.
+    # The checks `tbem run` makes before it allocates: the heave series, the pitch law, memory.
+    schedule = _schedule(case)
+    steps = schedule.times.size
     memory = _require_run_memory(case)
-    heave = heave_from_case(case, steps * dt, dt)
-    PITCH_LAWS[case.pitch.law].from_case(case, heave)
     derived = {
         "frequency_Hz": case.frequency, "strouhal": case.strouhal, "reduced_frequency": case.reduced_frequency,
-        "dt_s": dt, "steps": steps, "core_radius_m": case.core_radius,
+        "dt_s": dt, "dt_min_s": float(schedule.steps.min()), "steps": steps,
+        "steps_a_period": schedule.per_period, "core_radius_m": case.core_radius,
         "fast_wake_opening_ratio": case.fast_wake_opening_ratio, "body_panels": body_panels,
         "wake_panels_end": steps * nm.spanwise, "memory_MiB": round(memory / 2**20, 1),
         "memory_available_MiB": round(available_memory() / 2**20, 1),
@@ -524,7 +536,9 @@ def _run_check(args) -> int:
         ("frequency f", f"{case.frequency:.6g} Hz"),
         ("Strouhal St = f 2 h0 / U", f"{case.strouhal:.6g}"),
         ("reduced frequency k = omega c / (2 U)", f"{case.reduced_frequency:.6g}"),
-        ("time step dt", f"{dt:.6g} s ({nm.steps_per_period} steps per period)"),
+        ("time step dt", f"{dt:.6g} s ({nm.steps_per_period} steps per period)" + (
+            "" if schedule.uniform else f"; dt / {schedule.refinement} near the active law's dwells, "
+                                        f"{schedule.per_period} steps a period in all")),
         ("steps", f"{steps} ({nm.periods} periods)"),
         ("vortex core radius r_c", f"{case.core_radius:.6g} m"),
         ("wake far field", f"fast_wake = {nm.fast_wake}, treecode opening ratio theta = {case.fast_wake_opening_ratio:g}"),

@@ -43,8 +43,10 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from tbem.accuracy import ACTIVE_LAW_DWELL_STEPS
 from tbem.geometry.airfoils import Naca4
 from tbem.pitch_laws import PITCH_LAWS
+from tbem.schedule import REFINEMENTS
 from tbem.validation import InputError, require_choice, require_int, require_positive, require_real, require_text
 from tbem.wake_evaluation import THETA
 
@@ -244,6 +246,12 @@ class NumericsConfig:
     # (the active law's dwell at theta = 0) span this many steps; the Case resolves it and keeps the
     # steps it resolved to (so a point that needs no more steps keeps its hash).
     dwell_steps: int | None = None
+    # Split the base steps within one base step of the active law's dwells into this many (a power
+    # of 2; None: 1, a uniform step), so the dwell spans that many times more steps at the cost of a
+    # few more steps a period (tbem.schedule; docs/method.md §12.4). Kept out of to_dict when None.
+    # "auto", a directive like dwell_steps: the smallest that puts ACTIVE_LAW_DWELL_STEPS steps
+    # across the dwell, resolved by the Case (None where the uniform step already does).
+    dwell_refinement: int | str | None = None
 
     def __post_init__(self):
         # The integer keys are stored as ints: 8.0 is accepted as 8, and the mesh builders need ints.
@@ -251,8 +259,13 @@ class NumericsConfig:
                    "steps_per_period": (8, STEPS_MAXIMUM), "periods": (1, 200), "wake_resolution": (2, 64)}
         if self.dwell_steps is not None:
             integer["dwell_steps"] = (1, 64)
+        if self.dwell_refinement is not None and self.dwell_refinement != "auto":
+            integer["dwell_refinement"] = (1, max(REFINEMENTS))
         for key, (lo, hi) in integer.items():
             object.__setattr__(self, key, require_int(f"numerics.{key}", getattr(self, key), minimum=lo, maximum=hi))
+        if self.dwell_refinement not in (None, "auto", *REFINEMENTS):
+            raise InputError(f"numerics.dwell_refinement = {self.dwell_refinement} is not allowed: it must be a "
+                             f"power of 2, one of {list(REFINEMENTS)}, or \"auto\"")
         require_text("numerics.wake", self.wake)
         require_choice("numerics.wake", self.wake, WAKE_MODELS)
         if self.core_radius is not None:
@@ -296,6 +309,14 @@ class Case:
             object.__setattr__(self, "numerics", dataclasses.replace(self.numerics, dwell_steps=None,
                                                                      steps_per_period=steps))
             self._check_frequency(steps)
+        if self.numerics.dwell_refinement == "auto":  # resolve the directive (NumericsConfig.dwell_refinement)
+            m = law.refinement_for_dwell(self, ACTIVE_LAW_DWELL_STEPS)
+            object.__setattr__(self, "numerics", dataclasses.replace(self.numerics, dwell_refinement=m if m and m > 1
+                                                                     else None))
+        if (self.numerics.dwell_refinement or 1) > 1 and self.heave.series is not None:
+            raise InputError(f"numerics.dwell_refinement = {self.numerics.dwell_refinement} needs the sinusoidal heave "
+                             f"(its dwells repeat every period); a heave series ({self.heave.series!r}) runs on a "
+                             "uniform step: leave dwell_refinement out or set it to 1")
         law.validate_case(self)
 
     def _check_frequency(self, steps_per_period: int) -> None:

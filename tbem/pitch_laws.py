@@ -31,6 +31,7 @@ import numpy as np
 
 from tbem.accuracy import ACTIVE_LAW_TIME_STEP
 from tbem.newmark import Newmark, OscillatorState
+from tbem.schedule import REFINEMENTS
 from tbem.timediff import backward_derivative
 from tbem.validation import InputError, require_choice, require_positive, require_real
 
@@ -102,6 +103,12 @@ class PitchLaw:
     def steps_for_dwell(cls, case, steps: int) -> int | None:
         """Steps a period that give the law's shortest feature ``steps`` steps
         (``numerics.dwell_steps``); None: the law has none."""
+        return None
+
+    @classmethod
+    def refinement_for_dwell(cls, case, steps: int) -> int | None:
+        """The numerics.dwell_refinement that gives the law's shortest feature ``steps`` steps at the
+        case's steps a period (tbem.schedule); None: the law has none."""
         return None
 
     @classmethod
@@ -344,6 +351,17 @@ class ActivePitchLaw(PitchLaw):
         return 8 * math.ceil(steps / dwell / 8)
 
     @classmethod
+    def refinement_for_dwell(cls, case, steps: int) -> int | None:
+        """The smallest numerics.dwell_refinement (a power of 2) across whose dwell, at the case's
+        steps a period, fall ``steps`` steps (the largest, 16, where none is enough); None for a heave
+        series or a law that never leaves the dwell."""
+        dwell = cls.dwell_fraction(case)
+        if dwell is None or dwell >= 0.5 or dwell <= 0.0:
+            return None
+        base = dwell * case.numerics.steps_per_period
+        return next((m for m in REFINEMENTS if base * m >= steps), REFINEMENTS[-1])
+
+    @classmethod
     def warnings(cls, case) -> list[str]:
         from tbem.accuracy import ACTIVE_LAW_DWELL_STEPS, ACTIVE_LAW_SHORT_DWELL, ACTIVE_LAW_STEPS
 
@@ -356,15 +374,20 @@ class ActivePitchLaw(PitchLaw):
                     f"extremes (4% of a period at A = 7 deg, St 0.3) is barely resolved, so C_T and eta are not yet "
                     f"converged in the time step (measured {ACTIVE_LAW_TIME_STEP.quote()}); use >= "
                     f"{ACTIVE_LAW_STEPS} steps a period"]
-        across = dwell * steps
+        refinement = case.numerics.dwell_refinement or 1  # the dwell's steps are this much shorter (tbem.schedule)
+        across = dwell * steps * refinement
         if across >= ACTIVE_LAW_DWELL_STEPS or dwell >= 0.5:
             return []
         needed = cls.steps_for_dwell(case, ACTIVE_LAW_DWELL_STEPS)
-        return [f"active pitch at {steps} steps a period: the law's dwell at theta = 0 near each heave extreme "
+        split = cls.refinement_for_dwell(case, ACTIVE_LAW_DWELL_STEPS)
+        where = f"{steps} steps a period" + (f" (dwell_refinement {refinement})" if refinement > 1 else "")
+        advice = f"use >= {needed} steps a period (or numerics.dwell_steps = {ACTIVE_LAW_DWELL_STEPS})"
+        if split is not None:
+            advice += f", or numerics.dwell_refinement = {split}, which shortens the steps only near the dwells"
+        return [f"active pitch at {where}: the law's dwell at theta = 0 near each heave extreme "
                 f"lasts {100 * dwell:.2g}% of a period here (asin(tan A / (pi St)) / pi), {across:.2g} steps, and C_T "
                 f"and eta converge in the time step only once it spans about {ACTIVE_LAW_DWELL_STEPS} (measured "
-                f"{ACTIVE_LAW_TIME_STEP.quote()}, and {ACTIVE_LAW_SHORT_DWELL.quote()}); use >= {needed} steps a period "
-                f"(or numerics.dwell_steps = {ACTIVE_LAW_DWELL_STEPS})"]
+                f"{ACTIVE_LAW_TIME_STEP.quote()}, and {ACTIVE_LAW_SHORT_DWELL.quote()}); {advice}"]
 
 
 def strip_pitch_damping(density: float, speed: float, chord: float, span: float, pitch_axis: float) -> float:

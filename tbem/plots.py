@@ -39,7 +39,8 @@ def plot_history(history, out, *, title: str | None = None) -> Path:
 
     t = np.asarray(history["t"].values)
     case = json.loads(history.attrs.get("case", "{}"))
-    nsp = case.get("numerics", {}).get("steps_per_period")
+    # Samples a period: more than steps_per_period on a schedule refined near the active law's dwells.
+    nsp = history.attrs.get("steps_a_period") or case.get("numerics", {}).get("steps_per_period")
     if title is None:
         wing, heave, pitch = case.get("wing", {}), case.get("heave", {}), case.get("pitch", {})
         title = (f"s/c = {wing.get('span', float('nan')) / wing.get('chord', 1.0):g}, "

@@ -28,11 +28,11 @@ class StepRecord:
     Attributes
     ----------
     n : int
-        Step index (t_n = n dt).
+        Step index.
     t : float
-        Time t_n. [s]
+        Time t_n (n dt on a uniform schedule, tbem.schedule). [s]
     dt : float
-        Time step. [s]
+        The step to the next instant, t_{n+1} - t_n. [s]
     state : BodyState
         Heave and pitch at t_n.
     body_nodes : ndarray of shape (n_i + 1, n_j + 1, 3)

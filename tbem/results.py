@@ -60,10 +60,14 @@ def hydrodynamic_centre(force: np.ndarray, moment: np.ndarray) -> np.ndarray:
     return d
 
 
-def period_mean(values: np.ndarray, steps_per_period: int, period: int) -> float:
-    """Mean of a per-step series over period ``period`` (0-based; negative counts from the end)."""
+def period_mean(values: np.ndarray, steps_per_period: int, period: int, schedule=None) -> float:
+    """Mean of a per-step series over period ``period`` (0-based; negative counts from the end):
+    the sample mean, or with a non-uniform ``schedule`` (:class:`tbem.schedule.TimeSchedule`) the
+    time mean."""
     n_periods = values.shape[0] // steps_per_period
     p = period % n_periods
+    if schedule is not None and not schedule.uniform:
+        return float(schedule.period_mean(values, p * steps_per_period, (p + 1) * steps_per_period))
     return float(np.mean(values[p * steps_per_period:(p + 1) * steps_per_period], axis=0))
 
 
@@ -80,7 +84,8 @@ def wake_evaluations(evaluator) -> dict:
 def summary(sim) -> dict:
     """Performance summary of a finished :class:`tbem.unsteady.Simulation` (JSON-ready)."""
     case, law = sim.case, sim.pitch_law
-    nsp = case.numerics.steps_per_period
+    nsp = sim.steps_per_period  # samples a period (more than steps_per_period with dwell refinement)
+    schedule = sim.schedule
     periods = sim.n // nsp
     if periods < 1:
         raise ValueError("a summary needs at least one whole period")
@@ -90,17 +95,20 @@ def summary(sim) -> dict:
     U, rho = case.flow.speed, case.flow.density
     s, c, h0 = case.wing.span, case.wing.chord, case.heave.amplitude
     swept = s * 2.0 * h0
-    t_mean = period_mean(thrust, nsp, -1)
-    p_mean = period_mean(power, nsp, -1)
+    t_mean = period_mean(thrust, nsp, -1, schedule)
+    p_mean = period_mean(power, nsp, -1, schedule)
     last = slice((periods - 1) * nsp, periods * nsp)
-    f_mean = (hist["force"] + hist["impulse_force"])[last].mean(axis=0)  # the switch impulses included
+    if schedule.uniform:
+        f_mean = (hist["force"] + hist["impulse_force"])[last].mean(axis=0)  # the switch impulses included
+    else:
+        f_mean = schedule.period_mean(hist["force"] + hist["impulse_force"], last.start, last.stop)
     periodicity = None
     if periods >= 2:
-        t_prev = period_mean(thrust, nsp, -2)
+        t_prev = period_mean(thrust, nsp, -2, schedule)
         periodicity = abs(t_mean - t_prev) / max(abs(t_mean), 1e-300)
     qs = 0.5 * rho * U**2
-    ph_mean = period_mean(power_hydro, nsp, -1)
-    pv_mean = period_mean(power_heave, nsp, -1)
+    ph_mean = period_mean(power_hydro, nsp, -1, schedule)
+    pv_mean = period_mean(power_heave, nsp, -1, schedule)
     theta = hist["theta"][last]
     pitch = {**law.describe(), "theta_amplitude_deg": float(np.degrees(0.5 * (theta.max() - theta.min()))),
              **law.summary_fields(hist, last, case=case, added_inertia=sim.added_inertia())}
@@ -153,6 +161,7 @@ def summary(sim) -> dict:
         "panels": sim.panels_body.num_panels,
         "wake_panels": sim.wake.num_rows * sim.num_strips,
         "steps": sim.n,
+        "steps_a_period": sim.steps_per_period,  # the samples a period: more than steps_per_period when refined
         "seconds_setup": sim.setup_seconds,
         "seconds_steps": float(np.sum(sim.step_seconds[: sim.n])),
         # The step a checkpoint restored the run at (its seconds_steps include the first part's), or None.
@@ -216,8 +225,10 @@ def wake_attributes(sim) -> dict:
     case = sim.case
     return {"density": float(case.flow.density), "speed": float(case.flow.speed), "chord": float(case.wing.chord),
             "span": float(case.wing.span), "heave_amplitude": float(case.heave.amplitude),
-            "frequency": float(case.frequency), "dt": float(sim.dt),
-            "steps_per_period": int(case.numerics.steps_per_period), "core_radius": float(case.core_radius),
+            # dt: the shortest step, steps_per_period: the samples a period (the base step and
+            # numerics.steps_per_period on a uniform schedule; tbem.schedule).
+            "frequency": float(case.frequency), "dt": float(np.min(sim.schedule.steps)),
+            "steps_per_period": int(sim.steps_per_period), "core_radius": float(case.core_radius),
             "core_model": case.core_model, "near_wake_length": float(case.near_wake_length),
             "free_wake_length": float(case.free_wake_length),
             "fast_wake": case.numerics.fast_wake, "fast_wake_opening_ratio": case.fast_wake_opening_ratio,
@@ -259,23 +270,28 @@ def history_dataset(sim):
             "P_pitch": var(power - heave_power, "W", "pitch actuator power, -M_theta thetadot (plus impulse_P_pitch)"),
             # The impulsive loads of the pitch rate's jumps (the active law's switches), counted
             # exactly and spread over the step that holds them (docs/method.md §8.2); zero elsewhere.
-            "impulse_F_x": var(hist["impulse_force"][:, 0], "N", "force impulse x of the pitch-rate jumps in the step, / dt"),
-            "impulse_F_y": var(hist["impulse_force"][:, 1], "N", "force impulse y of the pitch-rate jumps in the step, / dt"),
+            "impulse_F_x": var(hist["impulse_force"][:, 0], "N", "force impulse x of the pitch-rate jumps in the step, / the sample's time weight (dt when uniform)"),
+            "impulse_F_y": var(hist["impulse_force"][:, 1], "N", "force impulse y of the pitch-rate jumps in the step, / the sample's time weight (dt when uniform)"),
             "impulse_M_theta": var(hist["impulse_pitch_moment"], "N m",
-                                   "nose-up moment impulse of the pitch-rate jumps in the step, / dt"),
-            "impulse_P_heave": var(hist["impulse_heave_power"], "W", "heave work of those impulses, -J_y hdot, / dt"),
+                                   "nose-up moment impulse of the pitch-rate jumps in the step, / the sample's time weight (dt when uniform)"),
+            "impulse_P_heave": var(hist["impulse_heave_power"], "W", "heave work of those impulses, -J_y hdot, / the sample's time weight"),
             "impulse_P_pitch": var(hist["impulse_pitch_power"], "W",
-                                   "pitch work of those impulses, -J_theta (thetadot- + thetadot+) / 2, / dt"),
+                                   "pitch work of those impulses, -J_theta (thetadot- + thetadot+) / 2, / the sample's time weight"),
             "rate_jumps": var(hist["rate_jumps"], "1", "pitch-rate jumps in (t - dt, t]"),
             "d": var(hydrodynamic_centre(force, moment), "m",
                      f"hydrodynamic centre M_z / F_y, aft of the pitch axis (NaN where |F_y| < "
                      f"{CENTRE_MASK_FRACTION:g} max |F_y|)"),
             "mu_kutta": var(hist["mu_kutta"], "m2/s", "bound circulation per strip, mu_K = mu_upperTE - mu_lowerTE", ("t", "z")),
+            # A refined schedule's samples are not equally spaced: its means over a period weigh
+            # each by this (tbem.schedule); on a uniform one it is dt for every sample.
+            "time_weight": var(sim.schedule.weights[:n], "s",
+                               "the sample's weight in the time means over a period, (h_(n-1) + h_n) / 2"),
         },
         coords={"t": ("t", hist["t"], {"units": "s", "long_name": "time"}),
                 "z": ("z", z_mid, {"units": "m", "long_name": "strip mid-span position"})},
         attrs={"tbem_version": __version__, "case": json.dumps(sim.case.to_dict()),
-               "heave": json.dumps(sim.heave.describe()), "eta_definition": sim.pitch_law.power_definition},
+               "heave": json.dumps(sim.heave.describe()), "eta_definition": sim.pitch_law.power_definition,
+               "steps_a_period": int(sim.steps_per_period)},
     )
     for name, (values, units, long_name) in sim.pitch_law.history_variables(hist).items():
         ds[name] = var(values, units, long_name)

@@ -11,12 +11,16 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 
-def backward_derivative(current, previous: Sequence, dt: float):
+def backward_derivative(current, previous: Sequence, dt: float, previous_dt: float | None = None):
     """Derivative at t_n from the value at t_n and up to two earlier values.
 
     Second-order BDF2, (3 f_n - 4 f_{n-1} + f_{n-2}) / (2 dt), once two earlier values exist;
     first order (f_n - f_{n-1}) / dt with one; zero with none (a start from rest: f_{-1} := f_0,
-    so that the first step carries no impulsive spike).
+    so that the first step carries no impulsive spike). With a different earlier step
+    h_2 = ``previous_dt`` (a schedule refined around the active law's dwells, :mod:`tbem.schedule`),
+    the variable-step BDF2 with omega = dt / h_2:
+    [(1 + 2 omega) / (1 + omega) f_n - (1 + omega) f_{n-1} + omega² / (1 + omega) f_{n-2}] / dt,
+    second order and zero-stable for omega < 1 + sqrt 2 (the schedules keep omega <= 2).
 
     Parameters
     ----------
@@ -25,7 +29,9 @@ def backward_derivative(current, previous: Sequence, dt: float):
     previous : sequence
         Earlier values, oldest first; only the last two are used (f_{n-2}, f_{n-1}).
     dt : float
-        Time step. [s]
+        Time step t_n - t_{n-1}. [s]
+    previous_dt : float or None
+        t_{n-1} - t_{n-2} (None: ``dt``, the uniform step). [s]
 
     Returns
     -------
@@ -36,4 +42,8 @@ def backward_derivative(current, previous: Sequence, dt: float):
         return 0.0 * current
     if len(previous) == 1:
         return (current - previous[-1]) / dt
-    return (3.0 * current - 4.0 * previous[-1] + previous[-2]) / (2.0 * dt)
+    if previous_dt is None or previous_dt == dt:
+        return (3.0 * current - 4.0 * previous[-1] + previous[-2]) / (2.0 * dt)
+    w = dt / previous_dt
+    return ((1.0 + 2.0 * w) / (1.0 + w) * current - (1.0 + w) * previous[-1]
+            + (w * w / (1.0 + w)) * previous[-2]) / dt

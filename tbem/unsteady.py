@@ -1,6 +1,8 @@
 """Unsteady Morino BEM of a heaving and pitching body with a free (or prescribed) wake.
 
-docs/method.md §4-§6. :meth:`Simulation.step` runs one time step t_n = n dt as named phases:
+docs/method.md §4-§6. :meth:`Simulation.step` runs one time step as named phases, at the instants
+of :attr:`Simulation.schedule` (t_n = n dt; or, with ``numerics.dwell_refinement``, steps shortened
+near the active law's dwells, :mod:`tbem.schedule`, with the variable-step BDF2 and AB2 of §5.5):
 
 1. **pose** the rigid body at t_n (C and B are constant in the body frame) and set the sources
    sigma = n·(V_B - U e_x);
@@ -51,6 +53,7 @@ from tbem.morino import BodySystem, MirrorBodySystem
 from tbem.pitch_laws import PITCH_LAWS, PitchDiverged, PitchState
 from tbem.records import StepRecord
 from tbem.resources import largest_panel_count, require_memory, simulation_memory
+from tbem.schedule import schedule_for, uniform_schedule
 from tbem.symmetry import MidSpanMirror
 from tbem.timediff import backward_derivative
 from tbem.wake import Wake, sheet_corners, step_profile
@@ -185,8 +188,18 @@ class Simulation:
         nm = case.numerics
         self.frequency = case.frequency
         self.period = 1.0 / self.frequency
+        #: The base step T / steps_per_period [s]; the largest step of a refined schedule.
         self.dt = self.period / nm.steps_per_period
-        self.num_steps = nm.steps_per_period * nm.periods
+        self.speed = case.flow.speed
+        self.density = case.flow.density
+        self.heave = heave_from_case(case, nm.steps_per_period * nm.periods * self.dt, self.dt)
+        self.pitch_law = PITCH_LAWS[case.pitch.law].from_case(case, self.heave)
+        #: The step instants: uniform, or refined around the active law's dwells (tbem.schedule).
+        self.schedule = (uniform_schedule(self.dt, nm.steps_per_period, nm.periods) if motion is not None
+                         else schedule_for(case, self.pitch_law))
+        self.num_steps = self.schedule.times.size
+        #: Samples a period (steps_per_period on a uniform schedule).
+        self.steps_per_period = self.schedule.per_period
         num_panels = 2 * nm.chordwise * nm.spanwise if body is None else body.surface.num_panels
         num_strips = nm.spanwise if body is None else body.num_strips
         most = largest_panel_count()
@@ -197,10 +210,6 @@ class Simulation:
                        "or fewer steps (steps_per_period x periods)")
         self.body = wing_from_case(case) if body is None else body
         self.kernels = get_backend(backend)
-        self.speed = case.flow.speed
-        self.density = case.flow.density
-        self.heave = heave_from_case(case, self.num_steps * self.dt, self.dt)
-        self.pitch_law = PITCH_LAWS[case.pitch.law].from_case(case, self.heave)
         self.motion = motion
         self.core = VortexCore(case.core_radius, case.core_model, 2.0)  # the order 2 is Vatistas's only
         self.free_wake = nm.wake == "free"
@@ -224,9 +233,9 @@ class Simulation:
         # mid-s: (1 - s_mid) mu_K^n + s_mid mu_K^(n-1). The k-th released row behind it (k = 1, 2,
         # ...) gets ceil(R / k) equal sub-rows, and rows from k = R on are single panels at their mean.
         self.wake_resolution = nm.wake_resolution
-        # Rows younger than this many steps convect with U e_x (numerics.near_wake_length; §5.3).
+        # Rows younger than this many base steps of travel convect with U e_x (numerics.near_wake_length; §5.3).
         self.near_wake_steps = int(round(case.near_wake_length / (self.speed * self.dt)))
-        # Rows that have made this many moves stop rolling up and convect with U e_x
+        # Rows that have travelled this many base steps stop rolling up and convect with U e_x
         # (numerics.free_wake_length; 0: never): a frozen far wake, not evaluated as receivers.
         fw = case.free_wake_length
         self.free_wake_steps = 0 if math.isinf(fw) else max(1, int(round(fw / (self.speed * self.dt))))
@@ -367,11 +376,13 @@ class Simulation:
         self._shed_steps = []
         if n == 0 or self.motion is not None or self.pitch_law.implicit:
             return
-        jumps = self.pitch_law.rate_jumps((n - 1) * self.dt, n * self.dt)
+        times, steps = self.schedule.times, self.schedule.steps
+        jumps = self.pitch_law.rate_jumps(times[n - 1], times[n])
         if not jumps:
             return
         mu_theta = self.unit_rate_potential()
         pb = self.panels_body
+        weight = self.schedule.weights[n]  # the sample's share of the time means (dt when uniform)
         for jump in jumps:
             self._mu_history = [mu + mu_theta * jump.size for mu in self._mu_history]
             pose = self.state_at(jump.t, self.pitch_law.at(jump.t))
@@ -380,14 +391,14 @@ class Simulation:
             impulse = panel.sum(axis=0)
             moment = np.cross(pb.centroid @ R.T, panel).sum(axis=0)  # about the pivot
             j_theta = nose_up_moment(moment)
-            hist["impulse_force"][n] += impulse / self.dt
-            hist["impulse_pitch_moment"][n] += j_theta / self.dt
-            hist["impulse_heave_power"][n] += -impulse[1] * pose.hdot / self.dt
-            hist["impulse_pitch_power"][n] += -j_theta * jump.mean_rate / self.dt
+            hist["impulse_force"][n] += impulse / weight
+            hist["impulse_pitch_moment"][n] += j_theta / weight
+            hist["impulse_heave_power"][n] += -impulse[1] * pose.hdot / weight
+            hist["impulse_pitch_power"][n] += -j_theta * jump.mean_rate / weight
             hist["rate_jumps"][n] += 1
             if self.num_strips:
                 kutta_jump = (mu_theta[self.upper] - mu_theta[self.lower]) * jump.size
-                self._shed_steps.append((kutta_jump, (jump.t - (n - 1) * self.dt) / self.dt))
+                self._shed_steps.append((kutta_jump, (jump.t - times[n - 1]) / steps[n - 1]))
 
     def _shed_step_potential(self, receivers, te: np.ndarray, far: np.ndarray, V: np.ndarray, jump: np.ndarray,
                              fraction: float) -> np.ndarray:
@@ -434,11 +445,11 @@ class Simulation:
 
     def newest_edges(self, state: BodyState) -> tuple[np.ndarray, np.ndarray]:
         """The newest panel's edges at ``state``: the trailing-edge nodes and the newest free wake
-        row, each (N_s + 1, 3) [m]; at the start, a row dt (U e_x - V_B) downstream of the TE."""
+        row, each (N_s + 1, 3) [m]; at the start, a row h_0 (U e_x - V_B) downstream of the TE."""
         te = state.to_frame_a(self.te_body)
         far = self.wake.newest_nodes
         if far is None:
-            far = te + self.dt * (np.array([self.speed, 0.0, 0.0]) - state.point_velocity(te))
+            far = te + self.schedule.steps[0] * (np.array([self.speed, 0.0, 0.0]) - state.point_velocity(te))
         return te, far
 
     def newest_panels(self, state: BodyState) -> PanelSet:
@@ -490,8 +501,10 @@ class Simulation:
         if not np.all(np.isfinite(mu)):
             raise SimulationDiverged(f"step {n} (t = {t:.6g} s): the doublet solution is not finite; likely "
                                      "cause: a wake panel crossed the body (reduce the time step or raise the core radius)")
+        steps = self.schedule.steps  # h_{n-1} = t_n - t_{n-1} and h_{n-2} for BDF2
         loads = self.loads(mu, onset, speed=self.speed, density=self.density, rotation=R, pivot=xp,
-                           dmu_dt=backward_derivative(mu, self._mu_history, self.dt))
+                           dmu_dt=backward_derivative(mu, self._mu_history, steps[n - 1] if n else self.dt,
+                                                      steps[n - 2] if n > 1 else None))
         ph = self.phase_seconds
         ph["influence"] += t_solve - t_phase
         ph["solve"] += t_loads - t_solve
@@ -563,7 +576,7 @@ class Simulation:
         R = state.rotation
         wake = self.wake
         return StepRecord(
-            n=self.n, t=state.t, dt=self.dt, state=state, body_nodes=state.to_frame_a(self.body.surface.nodes),
+            n=self.n, t=state.t, dt=float(self.schedule.steps[self.n]), state=state, body_nodes=state.to_frame_a(self.body.surface.nodes),
             mu=r.mu, sigma=r.sigma, cp=r.cp, normal=self.panels_body.normal @ R.T, area=self.panels_body.area,
             panel_force=r.loads.panel_force, force=r.force, moment=r.moment, pitch_moment=r.loads.pitch_moment,
             mu_kutta=r.mu_kutta, mu_kutta_previous=r.mu_kutta_previous, te_nodes=state.to_frame_a(self.te_body),
@@ -597,7 +610,7 @@ class Simulation:
             te, far = self.newest_edges(state)
             points = np.concatenate([nodes, (0.5 * (te + far))[None]])  # (rows + 1, N_s + 1, 3)
             # The far wake's rows (oldest first) that no longer roll up are not receivers.
-            frozen_rows = (int(np.count_nonzero(self.wake.moves[: nodes.shape[0]] >= self.free_wake_steps))
+            frozen_rows = (int(np.count_nonzero(self.wake.travel[: nodes.shape[0]] >= self.free_wake_steps))
                            if self.free_wake_steps else 0)
             points = points[frozen_rows:]
             if self.mirror is not None:  # half the columns; the others are their images
@@ -615,25 +628,27 @@ class Simulation:
                 # The young sheet near the TE moves with the onset: its roll-up there is resolved
                 # only down to U dt, and C_T drifted with ln dt while it was free (§5.3, §12.2).
                 onset = np.array([self.speed, 0.0, 0.0])
-                velocity[self.wake.moves[: velocity.shape[0]] < self.near_wake_steps] = onset
+                velocity[self.wake.travel[: velocity.shape[0]] < self.near_wake_steps] = onset
                 te_velocity = np.broadcast_to(onset, te_velocity.shape).copy()
             self._check_velocity(np.concatenate([velocity.reshape(-1, 3), te_velocity]))
         else:
             velocity = np.broadcast_to(np.array([self.speed, 0.0, 0.0]), nodes.shape)
             te_velocity = np.broadcast_to(np.array([self.speed, 0.0, 0.0]), (self.num_strips + 1, 3))
-        self.wake.convect(velocity, self.dt)
+        n, steps = self.n, self.schedule.steps
+        self.wake.convect(velocity, steps[n], steps[n - 1] if n else None, steps[n] / self.dt)
         return te_velocity
 
     def _advance(self, result: StepResult, te_velocity: np.ndarray) -> None:
         """Phases 6-7: the pitch law to t_{n+1} with M_theta(t_n), then release the newest panel."""
-        t = result.state.t
+        t, h = result.state.t, self.schedule.steps[self.n]
         try:
-            self.pitch_state = self.pitch_law.advance(t + self.dt, result.loads.pitch_moment)
+            self.pitch_state = self.pitch_law.advance(t + h, result.loads.pitch_moment)
         except PitchDiverged as exc:
             raise SimulationDiverged(f"step {self.n} (t = {t:.6g} s): {exc}") from None
         if self.num_strips:
             te = result.state.to_frame_a(self.te_body)
-            self.wake.release(te + self.dt * te_velocity, te_velocity, result.mu_kutta, t, steps=self._shed_steps)
+            self.wake.release(te + h * te_velocity, te_velocity, result.mu_kutta, t, steps=self._shed_steps,
+                              travel=h / self.dt)
         if not np.all(np.isfinite(self.wake.active_nodes)):
             raise SimulationDiverged(f"step {self.n} (t = {t:.6g} s): wake nodes are not finite after convection")
 
@@ -642,7 +657,7 @@ class Simulation:
         if not self.proceed:
             raise RuntimeError("the simulation has run all its steps")
         t_start = time.perf_counter()
-        t = self.n * self.dt
+        t = self.schedule.times[self.n]
         self._rate_jumps()
         if self.pitch_law.implicit and self.n > 0 and self.motion is None:
             result, sheet, iterations = self._solve_coupled(t)
@@ -661,7 +676,7 @@ class Simulation:
         self.phase_seconds["rollup"] += now - t_roll
         self.step_seconds[self.n] = now - t_start - (t_roll - t_observe)
         self.n += 1
-        if self.n % self.case.numerics.steps_per_period == 0:
+        if self.n % self.steps_per_period == 0:
             self._check_periodicity()
         return self.last
 
@@ -766,10 +781,13 @@ class Simulation:
 
     # ---- checks ----------------------------------------------------------------------------------
     def period_thrusts(self) -> np.ndarray:
-        """Mean thrust of each completed period. [N]"""
-        nsp = self.case.numerics.steps_per_period
+        """Mean thrust of each completed period (time means, :meth:`tbem.schedule.TimeSchedule.period_mean`). [N]"""
+        nsp = self.steps_per_period
         done = self.n // nsp
-        return step_thrust(self.history)[: done * nsp].reshape(done, nsp).mean(axis=1)
+        thrust = step_thrust(self.history)
+        if self.schedule.uniform:
+            return thrust[: done * nsp].reshape(done, nsp).mean(axis=1)
+        return np.array([self.schedule.period_mean(thrust, p * nsp, (p + 1) * nsp) for p in range(done)])
 
     def _check_periodicity(self) -> None:
         """Stop a run whose period-to-period change of mean thrust keeps growing.
@@ -783,7 +801,7 @@ class Simulation:
             return
         change = np.abs(np.diff(means)) / np.maximum(np.abs(means[1:]), 1e-300)
         if change[-1] > 0.1 and change[-1] > change[-2] > change[-3]:
-            t = self.n * self.dt
+            t = self.n // self.steps_per_period * self.period
             raise SimulationDiverged(
                 f"step {self.n} (t = {t:.6g} s): the period-to-period change of the mean thrust grew for three "
                 f"periods to {100 * change[-1]:.1f}%; likely cause: a numerical instability of the wake "
@@ -791,7 +809,7 @@ class Simulation:
             )
 
     def _check_velocity(self, velocity) -> None:
-        n, t = self.n, self.n * self.dt
+        n, t = self.n, float(self.schedule.times[self.n])
         scale = self.speed + 2.0 * math.pi * self.frequency * (self.case.heave.amplitude + self.body.reference_length)
         umax = float(np.max(np.linalg.norm(velocity.reshape(-1, 3), axis=1))) if velocity.size else 0.0
         if not math.isfinite(umax) or umax > 20.0 * scale:

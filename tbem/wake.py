@@ -75,6 +75,9 @@ class Wake:
         self.nodes = np.zeros((self.capacity + 1, columns, 3))
         self.previous_velocity = np.zeros_like(self.nodes)
         self.moves = np.zeros(self.capacity + 1, dtype=np.int64)  # convection steps done per node row
+        # Travel time per node row in base steps (= moves on a uniform schedule; tbem.schedule): what
+        # decides when a row stops rolling up, or starts to.
+        self.travel = np.zeros(self.capacity + 1)
         self.mu = np.zeros((self.capacity, self.num_spanwise))
         self.node_mu = np.zeros((self.capacity + 1, self.num_spanwise))
         self.shed_time = np.zeros(self.capacity)  # when each row left the body [s]
@@ -113,21 +116,30 @@ class Wake:
         """Corners of the frozen panels, (num_rows * N_s, 4, 3), row-major (oldest row first)."""
         return sheet_corners(self.active_nodes)
 
-    def convect(self, velocity: np.ndarray, dt: float) -> None:
+    def convect(self, velocity: np.ndarray, dt: float, previous_dt: float | None = None,
+                travel: float = 1.0) -> None:
         """Move every active node with ``velocity`` (num_rows + 1, N_s + 1, 3) [m/s] over dt [s].
 
         Adams-Bashforth 2, x += dt (3/2 u^n - 1/2 u^(n-1)), and Euler for a node row's first
-        move: second order at the cost of one velocity evaluation a step.
+        move: second order at the cost of one velocity evaluation a step. After a step of another
+        length, ``previous_dt`` = h [s], the variable-step form with omega = dt / h:
+        x += dt ((1 + omega / 2) u^n - (omega / 2) u^(n-1)). ``travel`` is dt in base steps.
         """
         rows = self.num_node_rows
         first = self.moves[:rows] == 0
-        step = np.where(first[:, None, None], velocity, 1.5 * velocity - 0.5 * self.previous_velocity[:rows])
+        if previous_dt is None or previous_dt == dt:
+            multistep = 1.5 * velocity - 0.5 * self.previous_velocity[:rows]
+        else:
+            w = 0.5 * dt / previous_dt
+            multistep = (1.0 + w) * velocity - w * self.previous_velocity[:rows]
+        step = np.where(first[:, None, None], velocity, multistep)
         self.nodes[:rows] += dt * step
         self.previous_velocity[:rows] = velocity
         self.moves[:rows] += 1
+        self.travel[:rows] += travel
 
     def release(self, nodes: np.ndarray, velocity: np.ndarray, node_mu: np.ndarray, time: float,
-                steps=()) -> None:
+                steps=(), travel: float = 1.0) -> None:
         """Freeze the newest panel into the sheet (the first call only places the first free node
         row: the starting panel's vorticity is then the edge of the sheet, the starting vortex).
 
@@ -145,9 +157,12 @@ class Wake:
         steps : sequence of (ndarray of shape (N_s,), float)
             The jumps of mu_K inside the row's step, each with the fraction of the step at which
             it happened: the row's mean gains d (1/2 - fraction) (:func:`step_profile`). [m²/s]
+        travel : float
+            The first move's step in base steps (1 on a uniform schedule).
         """
         if not self._started:
             self.nodes[0], self.previous_velocity[0], self.moves[0] = nodes, velocity, 1
+            self.travel[0] = travel
             self.node_mu[0] = node_mu
             self._started = True
             return
@@ -164,4 +179,5 @@ class Wake:
         self.nodes[k + 1] = nodes
         self.previous_velocity[k + 1] = velocity
         self.moves[k + 1] = 1
+        self.travel[k + 1] = travel
         self.num_rows += 1

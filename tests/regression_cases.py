@@ -76,6 +76,11 @@ def active_seed():
     return _flapping({"wake": "prescribed"}, {"law": "active", "a_max_deg": 7.0})
 
 
+def active_dwell_refined():
+    """The active law on a schedule refined 4x near its dwells, free wake (variable-step BDF2 and AB2)."""
+    return _flapping({"wake": "free", "dwell_refinement": 4}, {"law": "active", "a_max_deg": 7.0})
+
+
 def heave_series():
     """The heave of tests/data/bow_motion.csv (two incommensurate sinusoids), harmonic pitch."""
     period = 1.0 / 0.15  # the default case's period (St 0.3, h0 = c, U = 1)
@@ -83,7 +88,8 @@ def heave_series():
                                                     "amplitude": 1.0})
 
 
-CASES = {f.__name__: f for f in (steady, harmonic_free_wake, passive_strong, active_seed, heave_series)}
+CASES = {f.__name__: f for f in (steady, harmonic_free_wake, passive_strong, active_seed, active_dwell_refined,
+                                                heave_series)}
 
 
 def run(name: str) -> dict:

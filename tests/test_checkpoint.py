@@ -40,6 +40,9 @@ PITCH_LAWS = {
     # the APC law: its switches fall inside steps (rate jumps, mu_K's shed steps)
     "active": {"law": "active", "a_max_deg": 7.0},
 }
+#: Numerics per law beyond _case's (the active law also on a schedule refined near its dwells).
+NUMERICS = {"active, refined": {"dwell_refinement": 4}}
+PITCH_LAWS["active, refined"] = PITCH_LAWS["active"]
 
 
 @pytest.mark.parametrize("law", sorted(PITCH_LAWS))
@@ -47,7 +50,7 @@ def test_restored_run_continues_bitwise(law):
     """Stopped mid-period (step 17 of 24), checkpointed, restored into a fresh Simulation of the
     same case and run to the end: every history series, the wake and the body's mu are the
     uninterrupted run's, to the bit; the free wake rolls up with the treecode ("on")."""
-    case = _case(PITCH_LAWS[law], fast_wake="on" if law == "harmonic" else "auto")
+    case = _case(PITCH_LAWS[law], fast_wake="on" if law == "harmonic" else "auto", **NUMERICS.get(law, {}))
     straight = Simulation(case)
     straight.run()
     first = Simulation(case)

@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 LAYERS = {
     0: ["tbem._version", "tbem.validation", "tbem.frames", "tbem.accuracy", "tbem.timediff", "tbem.newmark",
         "tbem.kernels.core", "tbem.kernels.panels", "tbem.kernels.elements", "tbem.kernels.backend",
-        "tbem.io.atomic", "tbem.wake", "tbem.symmetry"],
+        "tbem.io.atomic", "tbem.wake", "tbem.symmetry", "tbem.schedule"],
     1: ["tbem.kernels.influence", "tbem.kernels.reference", "tbem.kinematics", "tbem.heave", "tbem.resources",
         "tbem.geometry.airfoils", "tbem.geometry.mesh", "tbem.io.vtk", "tbem.kernels.tree", "tbem.charts",
         "tbem.plots"],

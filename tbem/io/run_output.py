@@ -517,11 +517,11 @@ def run_case(case, out_dir, *, vtk_every: int = 0, wake_every: int = 0, backend:
     out_dir = Path(out_dir)
     sim = Simulation(case, backend=backend)
     writer_args = dict(vtk_every=vtk_every, num_steps=sim.num_steps, case=case.to_dict(), wake_every=wake_every,
-                       steps_per_period=case.numerics.steps_per_period, wake_attrs=wake_attributes(sim))
+                       steps_per_period=sim.steps_per_period, wake_attrs=wake_attributes(sim))
     from tbem.validation import require_int
 
     checkpoint = None if checkpoint is None else Path(checkpoint)
-    every = require_int("checkpoint_periods", checkpoint_periods, minimum=1) * case.numerics.steps_per_period
+    every = require_int("checkpoint_periods", checkpoint_periods, minimum=1) * sim.steps_per_period
     resumed = None
     if checkpoint is not None and checkpoint.is_file():
         writer = RunWriter(out_dir, **writer_args)  # removes an old summary only: VTK snapshots stay for it

@@ -1,0 +1,161 @@
+"""The step instants of a run: uniform, or refined only around the active pitch law's dwells.
+
+docs/method.md §5.5, §12.4. The active law holds theta = 0 while |hdot| <= U tan A, a dwell near
+each heave extreme that lasts asin(tan A / (pi St)) / pi of a period (1.2% at A = 4 deg, St 0.7),
+and its pitch rate jumps at both ends. The dwell, not the rest of the period, sets the step the law
+needs (about three steps across it, :data:`tbem.accuracy.ACTIVE_LAW_DWELL_STEPS`). A uniform step
+short enough for it costs about the square of the steps (the wake grows with them: 304 steps a
+period at A = 4 deg, St 0.7), so :func:`dwell_schedule` keeps the base step ``T / steps_per_period``
+everywhere else and splits by ``refinement`` = m (a power of 2) every base step that lies within one
+base step of a dwell. The base steps on either side of such a window are split geometrically,
+(1/2, 1/4, ..., 1/m, 1/m) of a base step going in and the reverse going out, so that neighbouring
+steps never differ by more than a factor 2: variable-step BDF2 (:func:`tbem.timediff.backward_derivative`)
+is zero-stable only below a ratio of 1 + sqrt 2.
+
+The schedule is the same in every period (the heave is periodic), so a period always holds the
+same number of samples, :attr:`TimeSchedule.per_period`. The means over a period are then
+trapezoid sums, weight (h_{n-1} + h_n) / 2 per sample (:attr:`TimeSchedule.weights`; the uniform
+schedule keeps the plain sample mean, bitwise).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+#: The refinements numerics.dwell_refinement allows (powers of 2, so that every sub-step is a
+#: dyadic fraction of the base step, exact in binary).
+REFINEMENTS = (1, 2, 4, 8, 16)
+
+
+@dataclass(frozen=True)
+class TimeSchedule:
+    """Sample instants t_n and forward steps h_n = t_{n+1} - t_n of a run.
+
+    Attributes
+    ----------
+    times : ndarray of shape (N,)
+        t_n. [s]
+    steps : ndarray of shape (N,)
+        h_n, the step from t_n to t_{n+1}. [s]
+    base : float
+        The base step T / steps_per_period. [s]
+    per_period : int
+        Samples per period (steps_per_period when uniform).
+    refinement : int
+        The split of the refined base steps (1: uniform).
+    """
+
+    times: np.ndarray
+    steps: np.ndarray
+    base: float
+    per_period: int
+    refinement: int = 1
+
+    @cached_property
+    def uniform(self) -> bool:
+        """True when every step is the base step."""
+        return self.per_period * self.num_periods == self.times.size and bool(np.all(self.steps == self.base))
+
+    @property
+    def num_periods(self) -> int:
+        return self.times.size // self.per_period
+
+    @cached_property
+    def weights(self) -> np.ndarray:
+        """Trapezoid weights (h_{n-1} + h_n) / 2 of the samples, periodic within each period (the
+        first sample of a period takes the step before it from the period's last). [s]"""
+        h = self.steps.reshape(-1, self.per_period)
+        return (0.5 * (np.roll(h, 1, axis=1) + h)).ravel()
+
+    def period_mean(self, values: np.ndarray, start: int, stop: int):
+        """Time mean of ``values`` (samples ``start:stop``, whole periods) along its first axis: the
+        sample mean when uniform (bitwise as before), else the trapezoid sum over the time."""
+        v = values[start:stop]
+        if self.uniform:
+            return np.mean(v, axis=0)
+        w = self.weights[start:stop]
+        return np.tensordot(w, v, axes=(0, 0)) / np.sum(w)
+
+
+def uniform_schedule(dt: float, per_period: int, periods: int) -> TimeSchedule:
+    """t_n = n dt, h_n = dt: the schedule of every run before dwell refinement (bitwise)."""
+    n = per_period * periods
+    return TimeSchedule(np.arange(n) * dt, np.full(n, dt), dt, per_period, 1)
+
+
+def dwell_windows(law, period: float, per_period: int) -> list[tuple[float, float]]:
+    """The dwells of ``law`` in [0, period): the intervals between two consecutive switches of
+    its pitch rate (:meth:`tbem.pitch_laws.PitchLaw.rate_jumps`, searched base step by base step)
+    over which it holds theta = 0. [s]"""
+    dt = period / per_period
+    switches = [j.t for k in range(per_period) for j in law.rate_jumps(k * dt, (k + 1) * dt)]
+    out = []
+    for a, b in zip(switches[:-1], switches[1:]):
+        state = law.at(0.5 * (a + b))
+        if state.theta == 0.0 and state.thetadot == 0.0:
+            out.append((a, b))
+    return out
+
+
+def dwell_schedule(law, period: float, per_period: int, periods: int, refinement: int) -> TimeSchedule:
+    """The schedule refined by ``refinement`` around the dwells of ``law`` (module docstring).
+
+    A base step k, [k dt, (k + 1) dt], is refined when it overlaps [t_a - dt, t_b + dt] of a dwell
+    [t_a, t_b]; a single unrefined base step between two refined ones is refined too (it could
+    not grade down and up again). With no dwell (another law, or the active law at a target angle
+    that the inflow never exceeds) or ``refinement`` = 1 the schedule is uniform.
+    """
+    if refinement not in REFINEMENTS:
+        raise ValueError(f"refinement = {refinement!r} must be one of {REFINEMENTS}")
+    dt = period / per_period
+    windows = dwell_windows(law, period, per_period) if refinement > 1 else []
+    if not windows:
+        return uniform_schedule(dt, per_period, periods)
+    k = np.arange(per_period)
+    marked = np.zeros(per_period, dtype=bool)
+    for a, b in windows:
+        marked |= ((k + 1) * dt > a - dt) & (k * dt < b + dt)
+    # Close single gaps (cyclically: the schedule repeats every period).
+    gap = ~marked & np.roll(marked, 1) & np.roll(marked, -1)
+    marked |= gap
+    m = refinement
+    down = [2.0 ** -i for i in range(1, int(np.log2(m)) + 1)] + [1.0 / m]  # 1/2, 1/4, ..., 1/m, 1/m
+    fractions: list[float] = []  # sub-steps of one period, in base steps (exact dyadic fractions)
+    offsets: list[float] = []  # their start within their base step
+    bases: list[int] = []
+    for i in range(per_period):
+        if marked[i]:
+            parts = [1.0 / m] * m
+        elif marked[(i + 1) % per_period]:
+            parts = down  # grading down into the window
+        elif marked[i - 1]:
+            parts = down[::-1]  # and up out of it
+        else:
+            parts = [1.0]
+        start = 0.0
+        for part in parts:
+            fractions.append(part)
+            offsets.append(start)
+            bases.append(i)
+            start += part
+    fractions_a, offsets_a, bases_a = np.array(fractions), np.array(offsets), np.array(bases)
+    samples = fractions_a.size
+    period_index = np.repeat(np.arange(periods), samples)
+    base_index = period_index * per_period + np.tile(bases_a, periods)
+    times = (base_index + np.tile(offsets_a, periods)) * dt
+    steps = np.tile(fractions_a, periods) * dt
+    return TimeSchedule(times, steps, dt, samples, m)
+
+
+def schedule_for(case, law) -> TimeSchedule:
+    """The schedule of a case: uniform, or refined around the law's dwells by
+    ``numerics.dwell_refinement`` (None: 1)."""
+    nm = case.numerics
+    period = 1.0 / case.frequency
+    m = nm.dwell_refinement or 1
+    if m == 1 or getattr(law, "implicit", False):
+        return uniform_schedule(period / nm.steps_per_period, nm.steps_per_period, nm.periods)
+    return dwell_schedule(law, period, nm.steps_per_period, nm.periods, m)
