@@ -268,16 +268,10 @@ def _add_run(sub) -> None:
 
 
 def _schedule(case):
-    """The case's step schedule (uniform, or refined near the active law's dwells, tbem.schedule),
-    built as the Simulation will build it: the heave, the pitch law, then the schedule."""
-    from tbem.heave import heave_from_case
-    from tbem.pitch_laws import PITCH_LAWS
-    from tbem.schedule import schedule_for
+    """The case's step schedule, as the Simulation will build it (:func:`tbem.unsteady.case_schedule`)."""
+    from tbem.unsteady import case_schedule
 
-    nm = case.numerics
-    dt = 1.0 / (case.frequency * nm.steps_per_period)
-    heave = heave_from_case(case, nm.steps_per_period * nm.periods * dt, dt)
-    return schedule_for(case, PITCH_LAWS[case.pitch.law].from_case(case, heave))
+    return case_schedule(case)
 
 
 def _require_run_memory(case) -> int:
@@ -294,7 +288,7 @@ def _require_run_memory(case) -> int:
     advice = f"2 x chordwise x spanwise <= about {largest_panel_count(avail)}"
     if most_steps >= 1:
         most_steps = int(float(f"{most_steps:.3g}"))  # 3 significant digits
-        advice = f"steps_per_period x periods <= about {most_steps} at this mesh, or fewer panels ({advice})"
+        advice = f"steps (steps_per_period x periods, more with dwell_refinement) <= about {most_steps} at this mesh, or fewer panels ({advice})"
     else:
         advice = f"fewer panels ({advice}, for the body matrices alone)"
     require_memory(needed, f"[numerics] chordwise = {nm.chordwise}, spanwise = {nm.spanwise}, steps_per_period = "

@@ -263,6 +263,8 @@ class NumericsConfig:
             integer["dwell_refinement"] = (1, max(REFINEMENTS))
         for key, (lo, hi) in integer.items():
             object.__setattr__(self, key, require_int(f"numerics.{key}", getattr(self, key), minimum=lo, maximum=hi))
+        if self.dwell_refinement == 1:  # a uniform step: the hash of a case that does not name it
+            object.__setattr__(self, "dwell_refinement", None)
         if self.dwell_refinement not in (None, "auto", *REFINEMENTS):
             raise InputError(f"numerics.dwell_refinement = {self.dwell_refinement} is not allowed: it must be a "
                              f"power of 2, one of {list(REFINEMENTS)}, or \"auto\"")

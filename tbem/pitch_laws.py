@@ -136,6 +136,11 @@ class PitchLaw:
         (docs/method.md §8.2)."""
         return []
 
+    def dwells(self, period: float, per_period: int) -> list[tuple[float, float]]:
+        """The short features of the law in [0, period) [s] around which numerics.dwell_refinement
+        shortens the steps (tbem.schedule); none by default."""
+        return []
+
     # ---- outputs -------------------------------------------------------------------------------
     @property
     def power_definition(self) -> str:
@@ -305,24 +310,38 @@ class ActivePitchLaw(PitchLaw):
         none with a smoothed switch (``switch_width`` > 0), whose rate is C¹."""
         if self.switch_width > 0.0 or t_end <= t_start:
             return []
+        eps = 1e-9 * (t_end - t_start)
+        jumps = [RateJump(t_s, self.at(t_s - eps).thetadot, self.at(t_s + eps).thetadot)
+                 for t_s in self._crossings(t_start, t_end, self.speed * math.tan(self.a_max))]
+        return [j for j in jumps if j.size != 0.0]
+
+    def _crossings(self, t_start: float, t_end: float, level: float) -> list[float]:
+        """The instants in (t_start, t_end] [s] where |hdot| crosses ``level`` [m/s]."""
         # beta - A changes sign at a switch: |hdot| - U tan A, sampled finely enough that two
         # switches (the dwell near a heave extreme can be shorter than a step) are not missed.
-        level = self.speed * math.tan(self.a_max)
-
         def f(t):
             return abs(self.heave.derivatives(t)[1]) - level
 
         times = np.linspace(t_start, t_end, JUMP_SAMPLES + 1)
         values = [f(t) for t in times]
-        jumps = []
+        out = []
         for a, b, fa, fb in zip(times[:-1], times[1:], values[:-1], values[1:]):
             if fb == 0.0 or (fa > 0.0) != (fb > 0.0) and fa != 0.0:
                 from scipy.optimize import brentq  # here, not at import: scipy.optimize costs 0.35 s a process
 
-                t_s = b if fb == 0.0 else brentq(f, a, b, xtol=1e-14 * max(1.0, abs(b)), rtol=4 * np.finfo(float).eps)
-                eps = 1e-9 * (t_end - t_start)
-                jumps.append(RateJump(t_s, self.at(t_s - eps).thetadot, self.at(t_s + eps).thetadot))
-        return [j for j in jumps if j.size != 0.0]
+                out.append(b if fb == 0.0 else brentq(f, a, b, xtol=1e-14 * max(1.0, abs(b)),
+                                                      rtol=4 * np.finfo(float).eps))
+        return out
+
+    def dwells(self, period: float, per_period: int) -> list[tuple[float, float]]:
+        """The intervals in [0, period) [s] where beta <= A + delta: the dwell at theta = 0 and, with
+        a smoothed switch, its ramps (where theta changes fastest). Searched base step by base step
+        (``period / per_period``), as the solver searches for its switches."""
+        dt = period / per_period
+        level = self.speed * math.tan(self.a_max + self.switch_width)
+        times = [t for k in range(per_period) for t in self._crossings(k * dt, (k + 1) * dt, level)]
+        return [(a, b) for a, b in zip(times[:-1], times[1:])
+                if abs(self.heave.derivatives(0.5 * (a + b))[1]) < level]
 
     def describe(self) -> dict:
         return {"law": self.name, "a_max_rad": self.a_max, "variant": self.variant,
@@ -382,7 +401,7 @@ class ActivePitchLaw(PitchLaw):
         split = cls.refinement_for_dwell(case, ACTIVE_LAW_DWELL_STEPS)
         where = f"{steps} steps a period" + (f" (dwell_refinement {refinement})" if refinement > 1 else "")
         advice = f"use >= {needed} steps a period (or numerics.dwell_steps = {ACTIVE_LAW_DWELL_STEPS})"
-        if split is not None:
+        if split is not None and split > refinement:
             advice += f", or numerics.dwell_refinement = {split}, which shortens the steps only near the dwells"
         return [f"active pitch at {where}: the law's dwell at theta = 0 near each heave extreme "
                 f"lasts {100 * dwell:.2g}% of a period here (asin(tan A / (pi St)) / pi), {across:.2g} steps, and C_T "

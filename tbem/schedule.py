@@ -1,7 +1,7 @@
 """The step instants of a run: uniform, or refined only around the active pitch law's dwells.
 
 docs/method.md §5.5, §12.4. The active law holds theta = 0 while |hdot| <= U tan A, a dwell near
-each heave extreme that lasts asin(tan A / (pi St)) / pi of a period (1.2% at A = 4 deg, St 0.7),
+each heave extreme that lasts asin(tan A / (pi St)) / pi of a period (1.0% at A = 4 deg, St 0.7),
 and its pitch rate jumps at both ends. The dwell, not the rest of the period, sets the step the law
 needs (about three steps across it, :data:`tbem.accuracy.ACTIVE_LAW_DWELL_STEPS`). A uniform step
 short enough for it costs about the square of the steps (the wake grows with them: 304 steps a
@@ -87,17 +87,9 @@ def uniform_schedule(dt: float, per_period: int, periods: int) -> TimeSchedule:
 
 
 def dwell_windows(law, period: float, per_period: int) -> list[tuple[float, float]]:
-    """The dwells of ``law`` in [0, period): the intervals between two consecutive switches of
-    its pitch rate (:meth:`tbem.pitch_laws.PitchLaw.rate_jumps`, searched base step by base step)
-    over which it holds theta = 0. [s]"""
-    dt = period / per_period
-    switches = [j.t for k in range(per_period) for j in law.rate_jumps(k * dt, (k + 1) * dt)]
-    out = []
-    for a, b in zip(switches[:-1], switches[1:]):
-        state = law.at(0.5 * (a + b))
-        if state.theta == 0.0 and state.thetadot == 0.0:
-            out.append((a, b))
-    return out
+    """The dwells of ``law`` in [0, period) [s] (:meth:`tbem.pitch_laws.PitchLaw.dwells`: the
+    active law's theta = 0 between its switches, with a smoothed switch its ramps too)."""
+    return law.dwells(period, per_period)
 
 
 def dwell_schedule(law, period: float, per_period: int, periods: int, refinement: int) -> TimeSchedule:

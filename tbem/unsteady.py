@@ -75,6 +75,16 @@ def newest_panel_grading(te_panel: float, resolution: int) -> np.ndarray:
     return np.concatenate([[0.0], edges, [1.0]])
 
 
+def case_schedule(case):
+    """The step schedule of ``case`` (:mod:`tbem.schedule`), as :class:`Simulation` builds it: the
+    heave, the pitch law, then the uniform or dwell-refined instants (what the memory estimates of a
+    run or a sweep count before anything is allocated)."""
+    nm = case.numerics
+    dt = (1.0 / case.frequency) / nm.steps_per_period
+    heave = heave_from_case(case, nm.steps_per_period * nm.periods * dt, dt)
+    return schedule_for(case, PITCH_LAWS[case.pitch.law].from_case(case, heave))
+
+
 class SimulationDiverged(RuntimeError):
     """The time stepping produced non-finite or run-away values; the message names the step."""
 
@@ -419,19 +429,33 @@ class Simulation:
     def frozen_sheet(self) -> Sheet | None:
         """The released wake as one doublet sheet: the rows nearest the trailing edge split into
         sub-rows that follow the linear strength between their node rows (and the steps of the
-        jumps shed inside their step, Wake.steps), the rest at their means."""
+        jumps shed inside their step, Wake.steps), the rest at their means. A row gets sub-rows no
+        longer than 1/R of its distance from the trailing edge (R = numerics.wake_resolution),
+        lengths and distances by travel (Wake.travel), so that rows shed over short steps
+        (tbem.schedule) are split by where they are, not by their count."""
         wake, R = self.wake, self.wake_resolution
         rows = wake.num_rows
         if rows == 0 or self.num_strips == 0:
             return None
         nodes, node_mu = wake.active_nodes, wake.active_node_mu
-        near = min(rows, R - 1)
+        if self.schedule.uniform:
+            # Row k from the newest lies about k U dt from the TE and is U dt long.
+            near = min(rows, R - 1)
+            splits = [-(-R // k) for k in range(near, 0, -1)]
+        else:
+            # Rows of unequal length (tbem.schedule): a row travelled[r] - travelled[r + 1] long (in
+            # base steps) whose younger edge has travelled travelled[r + 1] gets ceil(R length / distance)
+            # sub-rows; the near part reaches back to the oldest row that needs more than one.
+            travel = wake.travel[: rows + 1]
+            need = np.ceil(R * (travel[:-1] - travel[1:]) / travel[1:]).astype(int)
+            split = np.flatnonzero(need > 1)
+            near = rows - int(split[0]) if split.size else 0
+            splits = [max(int(m), 1) for m in need[rows - near:]]
         corners = [sheet_corners(nodes[: rows - near + 1])] if rows > near else []
         mu = [wake.active_mu[: rows - near].ravel()] if rows > near else []
         grids = [(rows - near, self.num_strips)] if rows > near else []
-        for k in range(near, 0, -1):  # oldest near row first (row index rows - k)
+        for k, m in zip(range(near, 0, -1), splits):  # oldest near row first (row index rows - k)
             r = rows - k
-            m = -(-R // k)
             t = np.arange(m + 1) / m
             sub = nodes[r][None] + t[:, None, None] * (nodes[r + 1] - nodes[r])[None]
             corners.append(sheet_corners(sub))

@@ -3,6 +3,7 @@ forms of BDF2 and AB2 they need: their exactness on polynomials, the schedule's 
 that refining only near the dwells recovers the fine uniform step's answer."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -192,3 +193,42 @@ def test_check_reports_the_refined_schedule(tmp_path, capsys):
     assert data["dt_min_s"] == pytest.approx(data["dt_s"] / 4)
     assert main(["check", str(case)]) == 0
     assert "dt / 4 near the active law's dwells, 112 steps a period in all" in capsys.readouterr().out
+
+
+def test_the_time_ladder_keeps_the_refinement():
+    """`tbem converge`'s time ladder halves the base step with the split fixed (a consistent
+    refinement of one non-uniform schedule); refined near the dwell, the paper's APC case at 80
+    steps a period needs no shift above its floor but the one to 40 (the dwell 1.7 x 2 steps there),
+    where uniform it refines to 80 / 160 / 320."""
+    import dataclasses
+
+    import tbem
+    from tbem.convergence import ladder_cases, ladder_levels
+
+    case = tbem.load_case(Path(__file__).resolve().parents[1] / "studies" / "cases" / "apc_s4_st03_a7.toml")
+    assert ladder_levels(case, "time") == (0, 1, 2)
+    refined = dataclasses.replace(case, numerics=dataclasses.replace(case.numerics, dwell_refinement=2))
+    assert ladder_levels(refined, "time") == (-1, 0, 1)
+    rungs = ladder_cases(refined, "time")
+    assert [c.numerics.steps_per_period for c in rungs] == [40, 80, 160]
+    assert all(c.numerics.dwell_refinement == 2 for c in rungs)
+
+
+def test_a_smoothed_switch_is_refined_too():
+    """With switch_width_deg > 0 the law has no rate jumps, but its dwell (and the ramps where theta
+    changes fastest, beta <= A + delta) is refined all the same: the schedule is not uniform, and
+    its windows are wider than the literal law's by the ramps."""
+    from tbem.heave import heave_from_case
+    from tbem.schedule import schedule_for
+
+    def schedule(pitch):
+        case = _case(pitch, dwell_refinement=4)
+        law = ActivePitchLaw.from_case(case, heave_from_case(case, 2 / case.frequency, 1 / (40 * case.frequency)))
+        return schedule_for(case, law), law
+
+    literal, law = schedule({"law": "active", "a_max_deg": 7.0})
+    smooth, slaw = schedule({"law": "active", "a_max_deg": 7.0, "switch_width_deg": 1.0})
+    assert not smooth.uniform and smooth.per_period >= literal.per_period
+    period = 1 / _case().frequency
+    for (a, b), (c, d) in zip(dwell_windows(law, period, 40), dwell_windows(slaw, period, 40)):
+        assert c < a < b < d

@@ -229,17 +229,24 @@ def _check_same_sweep(sweep: Sweep, out: Path, replace: bool) -> None:
 def _check_memory(sweep: Sweep, workers: int) -> None:
     """Refuse, before anything runs, a sweep whose largest case, on every local worker at once,
     would not fit in this machine's memory."""
+    def steps(case):  # more than steps_per_period x periods with dwell_refinement
+        nm = case.numerics
+        if not nm.dwell_refinement:
+            return nm.steps_per_period * nm.periods
+        from tbem.unsteady import case_schedule  # only then: the solver's imports are not the driver's
+
+        return case_schedule(case).times.size
+
     def need(case):
         nm = case.numerics
-        return simulation_memory(2 * nm.chordwise * nm.spanwise, nm.spanwise, nm.steps_per_period * nm.periods,
-                                 10 * nm.wake_resolution)
+        return simulation_memory(2 * nm.chordwise * nm.spanwise, nm.spanwise, steps(case), 10 * nm.wake_resolution)
 
     largest = max(sweep.points, key=lambda p: need(p.case))
     at_once = min(workers, len(sweep.points))
     nm = largest.case.numerics
     require_memory(at_once * need(largest.case),
                    f"the sweep's largest case ({largest.label}: chordwise {nm.chordwise}, spanwise {nm.spanwise}, "
-                   f"{nm.steps_per_period * nm.periods} steps) on {at_once} worker(s) at once",
+                   f"{steps(largest.case)} steps) on {at_once} worker(s) at once",
                    "fewer workers or a smaller mesh / fewer steps in the sweep's [base.numerics]")
 
 
