@@ -246,7 +246,7 @@ class NumericsConfig:
     # (the active law's dwell at theta = 0) span this many steps; the Case resolves it and keeps the
     # steps it resolved to (so a point that needs no more steps keeps its hash).
     dwell_steps: int | None = None
-    # Split the base steps within one base step of the active law's dwells into this many (a power
+    # Split the base steps within T/40 of the active law's dwells into this many (a power
     # of 2; None: 1, a uniform step), so the dwell spans that many times more steps at the cost of a
     # few more steps a period (tbem.schedule; docs/method.md §12.4). Kept out of to_dict when None.
     # "auto", a directive like dwell_steps: the smallest that puts ACTIVE_LAW_DWELL_STEPS steps

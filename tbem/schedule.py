@@ -6,8 +6,8 @@ and its pitch rate jumps at both ends. The dwell, not the rest of the period, se
 needs (about three steps across it, :data:`tbem.accuracy.ACTIVE_LAW_DWELL_STEPS`). A uniform step
 short enough for it costs about the square of the steps (the wake grows with them: 304 steps a
 period at A = 4 deg, St 0.7), so :func:`dwell_schedule` keeps the base step ``T / steps_per_period``
-everywhere else and splits by ``refinement`` = m (a power of 2) every base step that lies within one
-base step of a dwell. The base steps on either side of such a window are split geometrically,
+everywhere else and splits by ``refinement`` = m (a power of 2) every base step that lies within
+T/40 of a dwell (:data:`WINDOW`: fixed in time, so that halving the base step halves every step). The base steps on either side of such a window are split geometrically,
 (1/2, 1/4, ..., 1/m, 1/m) of a base step going in and the reverse going out, so that neighbouring
 steps never differ by more than a factor 2: variable-step BDF2 (:func:`tbem.timediff.backward_derivative`)
 is zero-stable only below a ratio of 1 + sqrt 2.
@@ -24,6 +24,12 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
+
+#: Half-width of the refined window beyond each end of a dwell, as a fraction of the period: fixed in
+#: time, so that halving the base step halves every step of the schedule (a consistent refinement, as
+#: a Richardson ladder needs; a window of one base step shrank with it, and the steps just outside it
+#: kept their length from one rung to the next). One base step at 40 steps a period.
+WINDOW = 1.0 / 40.0
 
 #: The refinements numerics.dwell_refinement allows (powers of 2, so that every sub-step is a
 #: dyadic fraction of the base step, exact in binary).
@@ -95,9 +101,9 @@ def dwell_windows(law, period: float, per_period: int) -> list[tuple[float, floa
 def dwell_schedule(law, period: float, per_period: int, periods: int, refinement: int) -> TimeSchedule:
     """The schedule refined by ``refinement`` around the dwells of ``law`` (module docstring).
 
-    A base step k, [k dt, (k + 1) dt], is refined when it overlaps [t_a - dt, t_b + dt] of a dwell
-    [t_a, t_b]; a single unrefined base step between two refined ones is refined too (it could
-    not grade down and up again). With no dwell (another law, or the active law at a target angle
+    A base step k, [k dt, (k + 1) dt], is refined when it overlaps [t_a - w, t_b + w] of a dwell
+    [t_a, t_b], w = :data:`WINDOW` T; a single unrefined base step between two refined ones is
+    refined too (it could not grade down and up again). With no dwell (another law, or the active law at a target angle
     that the inflow never exceeds) or ``refinement`` = 1 the schedule is uniform.
     """
     if refinement not in REFINEMENTS:
@@ -108,8 +114,9 @@ def dwell_schedule(law, period: float, per_period: int, periods: int, refinement
         return uniform_schedule(dt, per_period, periods)
     k = np.arange(per_period)
     marked = np.zeros(per_period, dtype=bool)
+    w = WINDOW * period
     for a, b in windows:
-        marked |= ((k + 1) * dt > a - dt) & (k * dt < b + dt)
+        marked |= ((k + 1) * dt > a - w) & (k * dt < b + w)
     # Close single gaps (cyclically: the schedule repeats every period).
     gap = ~marked & np.roll(marked, 1) & np.roll(marked, -1)
     marked |= gap

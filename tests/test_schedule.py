@@ -86,6 +86,13 @@ def test_dwell_schedule_structure(m):
         near = (t >= a - dt) & (t < b + dt)
         assert np.all(one[near] == dt / m)
     assert set(np.unique(one)) <= {dt / 2 ** k for k in range(int(math.log2(m)) + 1)}
+    # The window is fixed in time (tbem.schedule.WINDOW, T/40): at 80 base steps it covers the same
+    # stretch, refined at dt / (2 m), so halving the base step halves every step near the dwell too.
+    fine = dwell_schedule(law, period, 80, 1, m)
+    t80, h80 = fine.times, fine.steps
+    for a, b in windows:
+        near = (t80 >= a - period / 40) & (t80 < b + period / 40)
+        assert np.all(h80[near] == dt / (2 * m))
     assert np.count_nonzero(one == dt) >= 40 - 16  # the refinement stays local
     # The trapezoid weights integrate a smooth periodic function to round-off.
     w = s.weights[: s.per_period]
