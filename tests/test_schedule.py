@@ -170,13 +170,13 @@ def _short_dwell(steps, refinement=None):
 def test_refining_only_the_dwell_recovers_the_fine_step():
     """St 0.6, A = 4 deg, s/c 2 (a dwell of 1.2% of a period, 0.9 steps at 80 a period; N_c 8, N_s 4,
     prescribed wake, 2 periods). Measured, C_T / eta: uniform 80 steps 0.27360 / 0.23212, 9.4% and
-    12.4% above uniform 320 (0.25002 / 0.20658); 80 base steps with dwell_refinement 4 (112 steps a
-    period, the dwell 3.8 steps) 0.25292 / 0.20915, 1.2% above. The 2% below is the distance at
+    12.4% above uniform 320 (0.25002 / 0.20658); 80 base steps with dwell_refinement 4 (124 steps a
+    period, the dwell 3.8 steps) 0.25100 / 0.20760, 0.4% and 0.5% above. The 2% below is the distance at
     which the uniform ladder of docs/method.md §12.4 puts a dwell of about 3 steps (within 1-2%)."""
     _, coarse = _short_dwell(80)
     sim, refined = _short_dwell(80, 4)
     _, fine = _short_dwell(320)
-    assert sim.steps_per_period == 112
+    assert sim.steps_per_period == 124
     for key in ("C_T", "eta"):
         assert abs(coarse[key] / fine[key] - 1) > 0.05, key  # the uniform 80 steps miss the dwell
         assert abs(refined[key] / fine[key] - 1) < 0.02, (key, refined[key], fine[key])
@@ -196,10 +196,10 @@ def test_check_reports_the_refined_schedule(tmp_path, capsys):
     assert main(["check", str(case), "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["case"]["numerics"]["dwell_refinement"] == 4
-    assert data["steps_a_period"] == 112 and data["steps"] == 224
+    assert data["steps_a_period"] == 124 and data["steps"] == 248
     assert data["dt_min_s"] == pytest.approx(data["dt_s"] / 4)
     assert main(["check", str(case)]) == 0
-    assert "dt / 4 near the active law's dwells, 112 steps a period in all" in capsys.readouterr().out
+    assert "dt / 4 near the active law's dwells, 124 steps a period in all" in capsys.readouterr().out
 
 
 def test_the_time_ladder_keeps_the_refinement():
