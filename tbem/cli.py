@@ -280,15 +280,18 @@ def _require_run_memory(case) -> int:
     from tbem.resources import available_memory, largest_panel_count, require_memory, simulation_memory
 
     nm = case.numerics
-    n, strips, steps = 2 * nm.chordwise * nm.spanwise, nm.spanwise, _schedule(case).times.size
-    needed = simulation_memory(n, strips, steps)
+    n, strips, steps = 2 * nm.chordwise * nm.spanwise, nm.spanwise, nm.steps_per_period * nm.periods
     avail = available_memory()
+    if nm.dwell_refinement and simulation_memory(n, strips, steps) <= avail:
+        steps = _schedule(case).times.size  # the refined steps (built only once the base ones could fit)
+    needed = simulation_memory(n, strips, steps)
     base, per_step = simulation_memory(n, strips, 0), simulation_memory(n, strips, 1) - simulation_memory(n, strips, 0)
     most_steps = int((0.8 * avail - base) // per_step)
     advice = f"2 x chordwise x spanwise <= about {largest_panel_count(avail)}"
     if most_steps >= 1:
         most_steps = int(float(f"{most_steps:.3g}"))  # 3 significant digits
-        advice = f"steps (steps_per_period x periods, more with dwell_refinement) <= about {most_steps} at this mesh, or fewer panels ({advice})"
+        advice = (f"steps_per_period x periods <= about {most_steps} at this mesh (fewer with dwell_refinement), "
+                  f"or fewer panels ({advice})")
     else:
         advice = f"fewer panels ({advice}, for the body matrices alone)"
     require_memory(needed, f"[numerics] chordwise = {nm.chordwise}, spanwise = {nm.spanwise}, steps_per_period = "
@@ -499,10 +502,10 @@ def _run_check(args) -> int:
     nm = case.numerics
     dt = 1.0 / (case.frequency * nm.steps_per_period)
     body_panels = 2 * nm.chordwise * nm.spanwise
-    # The checks `tbem run` makes before it allocates: the heave series, the pitch law, memory.
+    # The checks `tbem run` makes before it allocates: memory, the heave series, the pitch law.
+    memory = _require_run_memory(case)  # first: an absurd step count fails before any schedule is built
     schedule = _schedule(case)
     steps = schedule.times.size
-    memory = _require_run_memory(case)
     derived = {
         "frequency_Hz": case.frequency, "strouhal": case.strouhal, "reduced_frequency": case.reduced_frequency,
         "dt_s": dt, "dt_min_s": float(schedule.steps.min()), "steps": steps,

@@ -202,6 +202,19 @@ class Simulation:
         self.dt = self.period / nm.steps_per_period
         self.speed = case.flow.speed
         self.density = case.flow.density
+        num_panels = 2 * nm.chordwise * nm.spanwise if body is None else body.surface.num_panels
+        num_strips = nm.spanwise if body is None else body.num_strips
+        most = largest_panel_count()
+
+        def check_memory(steps):
+            require_memory(simulation_memory(num_panels, num_strips, steps, 10 * nm.wake_resolution),
+                           f"a run of {num_panels} body panels and {steps} steps",
+                           f"fewer panels (at most about {most} = 2 x chordwise x spanwise for the body matrices "
+                           f"alone; at spanwise = {max(num_strips, 1)} that is chordwise <= "
+                           f"{most // (2 * max(num_strips, 1))}) or fewer steps (steps_per_period x periods, more "
+                           "with dwell_refinement)")
+
+        check_memory(nm.steps_per_period * nm.periods)  # before the schedule's arrays: a typo'd step count fails fast
         self.heave = heave_from_case(case, nm.steps_per_period * nm.periods * self.dt, self.dt)
         self.pitch_law = PITCH_LAWS[case.pitch.law].from_case(case, self.heave)
         #: The step instants: uniform, or refined around the active law's dwells (tbem.schedule).
@@ -210,14 +223,8 @@ class Simulation:
         self.num_steps = self.schedule.times.size
         #: Samples a period (steps_per_period on a uniform schedule).
         self.steps_per_period = self.schedule.per_period
-        num_panels = 2 * nm.chordwise * nm.spanwise if body is None else body.surface.num_panels
-        num_strips = nm.spanwise if body is None else body.num_strips
-        most = largest_panel_count()
-        require_memory(simulation_memory(num_panels, num_strips, self.num_steps, 10 * nm.wake_resolution),
-                       f"a run of {num_panels} body panels and {self.num_steps} steps",
-                       f"fewer panels (at most about {most} = 2 x chordwise x spanwise for the body matrices alone; "
-                       f"at spanwise = {max(num_strips, 1)} that is chordwise <= {most // (2 * max(num_strips, 1))}) "
-                       "or fewer steps (steps_per_period x periods)")
+        if not self.schedule.uniform:
+            check_memory(self.num_steps)
         self.body = wing_from_case(case) if body is None else body
         self.kernels = get_backend(backend)
         self.motion = motion

@@ -55,6 +55,47 @@ def masked(text: str) -> list[str]:
     return [TIMING.sub("<t> s", line).rstrip() for line in text.strip().splitlines()]
 
 
+NUMBER = re.compile(r"[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
+#: How far a quoted figure may lie from the printed one, by the line it is on. The runs round
+#: differently on different CPUs (Taichi compiles with fast math, so the vectorised sums differ in
+#: their last bits) and the rolled-up wake amplifies that: between two of this project's machines the
+#: screening run's mean pressure thrust moved by 1e-5 relative, the rings' figures by up to 0.4%, the
+#: wake energy rate by 0.2%, and the old rows' impulse drift (a chaotic figure, docs/method.md §10.4),
+#: hence the strict impulse route, by 75% and 2.3%. Those are masked; the rest of the wake commands'
+#: figures must agree to 1%, every word and the layout must be the same, and the steady and run
+#: blocks (whose printed digits the round-off does not reach) must be the same to the digit.
+CHAOTIC = ("  momentum:", "            of which")
+RELATIVE = 0.01
+
+
+def same_output(printed_lines: list[str], quoted_lines: list[str], relative: float = RELATIVE) -> list[str]:
+    """The line pairs that differ beyond what the machine's round-off explains (see RELATIVE)."""
+    if relative == 0.0:
+        return [f"printed {a!r}, quoted {b!r}" for a, b in zip(printed_lines, quoted_lines) if a != b] + (
+            [] if len(printed_lines) == len(quoted_lines) else [f"{len(printed_lines)} lines printed, "
+                                                                f"{len(quoted_lines)} quoted"])
+    if len(printed_lines) != len(quoted_lines):
+        return [f"{len(printed_lines)} lines printed, {len(quoted_lines)} quoted"]
+    bad = []
+    for a, b in zip(printed_lines, quoted_lines):
+        if NUMBER.sub("#", a) != NUMBER.sub("#", b):
+            bad.append(f"printed {a!r}, quoted {b!r}")
+            continue
+        if b.startswith(CHAOTIC):
+            continue
+        for x, y in zip(NUMBER.findall(a), NUMBER.findall(b)):
+            if abs(float(x) - float(y)) > relative * max(abs(float(x)), abs(float(y))) + 10.0 ** -_decimals(y):
+                bad.append(f"printed {a!r}, quoted {b!r}")
+                break
+    return bad
+
+
+def _decimals(number: str) -> int:
+    """The quoted figure's last digit, as a power of ten (its rounding is allowed on top)."""
+    mantissa = number.lower().split("e")[0]
+    return len(mantissa.split(".")[1]) if "." in mantissa else 0
+
+
 def blocks() -> dict[str, str]:
     return {m.group(1): m.group(2) for m in BLOCK.finditer(README.read_text())}
 
@@ -63,8 +104,9 @@ def blocks() -> dict[str, str]:
 def test_readme_output_is_what_the_command_prints(name, tmp_path, capsys):
     quoted = blocks()
     assert name in quoted, f"README.md has no '<!-- output: {name} -->' block"
-    assert masked(printed(name, tmp_path, capsys)) == masked(quoted[name]), \
-        "README output drifted: run `python tests/test_readme.py --update`"
+    bad = same_output(masked(printed(name, tmp_path, capsys)), masked(quoted[name]),
+                      RELATIVE if name.startswith("wake_") else 0.0)
+    assert not bad, "README output drifted: run `python tests/test_readme.py --update`:\n" + "\n".join(bad)
 
 
 if __name__ == "__main__" and "--update" in sys.argv:
