@@ -267,23 +267,17 @@ def _add_run(sub) -> None:
     p.set_defaults(handler=_run_unsteady)
 
 
-def _schedule(case):
-    """The case's step schedule, as the Simulation will build it (:func:`tbem.unsteady.case_schedule`)."""
-    from tbem.unsteady import case_schedule
-
-    return case_schedule(case)
-
-
 def _require_run_memory(case) -> int:
     """The memory estimate of a run of ``case`` [bytes]; InputError naming the case's mesh and step
     keys, with what would fit, if it exceeds the memory available (before anything is allocated)."""
     from tbem.resources import available_memory, largest_panel_count, require_memory, simulation_memory
+    from tbem.unsteady import case_schedule
 
     nm = case.numerics
     n, strips, steps = 2 * nm.chordwise * nm.spanwise, nm.spanwise, nm.steps_per_period * nm.periods
     avail = available_memory()
     if nm.dwell_refinement and simulation_memory(n, strips, steps) <= avail:
-        steps = _schedule(case).times.size  # the refined steps (built only once the base ones could fit)
+        steps = case_schedule(case).times.size  # the refined steps (built only once the base ones could fit)
     needed = simulation_memory(n, strips, steps)
     base, per_step = simulation_memory(n, strips, 0), simulation_memory(n, strips, 1) - simulation_memory(n, strips, 0)
     most_steps = int((0.8 * avail - base) // per_step)
@@ -497,6 +491,7 @@ def _toml_value(value) -> str:
 
 def _run_check(args) -> int:
     from tbem.resources import available_memory
+    from tbem.unsteady import case_schedule
 
     case = _load_case(args.case)
     nm = case.numerics
@@ -504,7 +499,7 @@ def _run_check(args) -> int:
     body_panels = 2 * nm.chordwise * nm.spanwise
     # The checks `tbem run` makes before it allocates: memory, the heave series, the pitch law.
     memory = _require_run_memory(case)  # first: an absurd step count fails before any schedule is built
-    schedule = _schedule(case)
+    schedule = case_schedule(case)
     steps = schedule.times.size
     derived = {
         "frequency_Hz": case.frequency, "strouhal": case.strouhal, "reduced_frequency": case.reduced_frequency,

@@ -7,7 +7,8 @@ needs (about three steps across it, :data:`tbem.accuracy.ACTIVE_LAW_DWELL_STEPS`
 short enough for it costs about the square of the steps (the wake grows with them: 304 steps a
 period at A = 4 deg, St 0.7), so :func:`dwell_schedule` keeps the base step ``T / steps_per_period``
 everywhere else and splits by ``refinement`` = m (a power of 2) every base step that lies within
-T/40 of a dwell (:data:`WINDOW`: fixed in time, so that halving the base step halves every step). The base steps on either side of such a window are split geometrically,
+T/40 of a dwell (:data:`WINDOW`: fixed in time, so that halving the base step halves every step).
+The base steps on either side of such a window are split geometrically,
 (1/2, 1/4, ..., 1/m, 1/m) of a base step going in and the reverse going out, so that neighbouring
 steps never differ by more than a factor 2: variable-step BDF2 (:func:`tbem.timediff.backward_derivative`)
 is zero-stable only below a ratio of 1 + sqrt 2.
@@ -63,11 +64,7 @@ class TimeSchedule:
     @cached_property
     def uniform(self) -> bool:
         """True when every step is the base step."""
-        return self.per_period * self.num_periods == self.times.size and bool(np.all(self.steps == self.base))
-
-    @property
-    def num_periods(self) -> int:
-        return self.times.size // self.per_period
+        return bool(np.all(self.steps == self.base))
 
     @cached_property
     def weights(self) -> np.ndarray:
@@ -92,24 +89,19 @@ def uniform_schedule(dt: float, per_period: int, periods: int) -> TimeSchedule:
     return TimeSchedule(np.arange(n) * dt, np.full(n, dt), dt, per_period, 1)
 
 
-def dwell_windows(law, period: float, per_period: int) -> list[tuple[float, float]]:
-    """The dwells of ``law`` in [0, period) [s] (:meth:`tbem.pitch_laws.PitchLaw.dwells`: the
-    active law's theta = 0 between its switches, with a smoothed switch its ramps too)."""
-    return law.dwells(period, per_period)
-
-
 def dwell_schedule(law, period: float, per_period: int, periods: int, refinement: int) -> TimeSchedule:
     """The schedule refined by ``refinement`` around the dwells of ``law`` (module docstring).
 
     A base step k, [k dt, (k + 1) dt], is refined when it overlaps [t_a - w, t_b + w] of a dwell
-    [t_a, t_b], w = :data:`WINDOW` T; a single unrefined base step between two refined ones is
-    refined too (it could not grade down and up again). With no dwell (another law, or the active law at a target angle
-    that the inflow never exceeds) or ``refinement`` = 1 the schedule is uniform.
+    [t_a, t_b] (:meth:`tbem.pitch_laws.PitchLaw.dwells`), w = :data:`WINDOW` T; a single unrefined
+    base step between two refined ones is refined too (it could not grade down and up again). With
+    no dwell (another law, or the active law at a target angle that the inflow never exceeds) or
+    ``refinement`` = 1 the schedule is uniform.
     """
     if refinement not in REFINEMENTS:
         raise ValueError(f"refinement = {refinement!r} must be one of {REFINEMENTS}")
     dt = period / per_period
-    windows = dwell_windows(law, period, per_period) if refinement > 1 else []
+    windows = law.dwells(period, per_period) if refinement > 1 else []  # PitchLaw.dwells
     if not windows:
         return uniform_schedule(dt, per_period, periods)
     k = np.arange(per_period)

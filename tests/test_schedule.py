@@ -11,7 +11,7 @@ import pytest
 from tbem.config import Case, HeaveConfig, NumericsConfig, PitchConfig, WingConfig
 from tbem.heave import SinusoidalHeave
 from tbem.pitch_laws import ActivePitchLaw
-from tbem.schedule import dwell_schedule, dwell_windows, uniform_schedule
+from tbem.schedule import dwell_schedule, uniform_schedule
 from tbem.timediff import backward_derivative
 from tbem.validation import InputError
 from tbem.wake import Wake
@@ -78,7 +78,7 @@ def test_dwell_schedule_structure(m):
                                rtol=0, atol=1e-12 * period)
     assert np.all(np.diff(s.times) > 0)
     np.testing.assert_allclose(np.diff(s.times), s.steps[:-1], rtol=1e-12)
-    windows = dwell_windows(law, period, 40)
+    windows = law.dwells(period, 40)
     assert len(windows) == 2  # one at each heave extreme
     t = s.times[: s.per_period]
     for a, b in windows:
@@ -237,5 +237,5 @@ def test_a_smoothed_switch_is_refined_too():
     smooth, slaw = schedule({"law": "active", "a_max_deg": 7.0, "switch_width_deg": 1.0})
     assert not smooth.uniform and smooth.per_period >= literal.per_period
     period = 1 / _case().frequency
-    for (a, b), (c, d) in zip(dwell_windows(law, period, 40), dwell_windows(slaw, period, 40)):
+    for (a, b), (c, d) in zip(law.dwells(period, 40), slaw.dwells(period, 40)):
         assert c < a < b < d
