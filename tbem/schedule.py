@@ -11,7 +11,11 @@ T/40 of a dwell (:data:`WINDOW`: fixed in time, so that halving the base step ha
 The base steps on either side of such a window are split geometrically,
 (1/2, 1/4, ..., 1/m, 1/m) of a base step going in and the reverse going out, so that neighbouring
 steps never differ by more than a factor 2: variable-step BDF2 (:func:`tbem.timediff.backward_derivative`)
-is zero-stable only below a ratio of 1 + sqrt 2.
+is zero-stable only below a ratio of 1 + sqrt 2. Inside the window each switch of the law (an end
+of a dwell) lies at the middle of a step of dt / m, with a step as long on either side, and the rest
+of the window is split evenly into steps of about dt / m (:func:`_centred_steps`): where a switch
+falls in its step otherwise changes from one rung of a ladder to the next, and so did the error it
+makes (docs/method.md §12.4).
 
 The schedule is the same in every period (the heave is periodic), so a period always holds the
 same number of samples, :attr:`TimeSchedule.per_period`. The means over a period are then
@@ -32,8 +36,11 @@ import numpy as np
 #: kept their length from one rung to the next). One base step at 40 steps a period.
 WINDOW = 1.0 / 40.0
 
-#: The refinements numerics.dwell_refinement allows (powers of 2, so that every sub-step is a
-#: dyadic fraction of the base step, exact in binary).
+#: Steps of exactly dt / m kept on either side of the step centred on a switch (:func:`_centred_steps`).
+GUARD = 1
+
+#: The refinements numerics.dwell_refinement allows (powers of 2, so that the grading into a window
+#: halves the step at every stage and ends at dt / m).
 REFINEMENTS = (1, 2, 4, 8, 16)
 
 
@@ -113,32 +120,76 @@ def dwell_schedule(law, period: float, per_period: int, periods: int, refinement
     gap = ~marked & np.roll(marked, 1) & np.roll(marked, -1)
     marked |= gap
     m = refinement
+    fine = dt / m
     down = [2.0 ** -i for i in range(1, int(np.log2(m)) + 1)] + [1.0 / m]  # 1/2, 1/4, ..., 1/m, 1/m
-    fractions: list[float] = []  # sub-steps of one period, in base steps (exact dyadic fractions)
-    offsets: list[float] = []  # their start within their base step
-    bases: list[int] = []
-    for i in range(per_period):
+    switches = sorted(t for window in windows for t in window)
+    steps: list[float] = []  # the steps of one period [s], from t = 0
+    starts: list[float] = []  # and their instants, each summed from its base step's boundary
+    i = 0
+    while i < per_period:
         if marked[i]:
-            parts = [1.0 / m] * m
-        elif marked[(i + 1) % per_period]:
+            j = i  # the run of refined base steps [i dt, (j + 1) dt]
+            while j + 1 < per_period and marked[j + 1]:
+                j += 1
+            run = _centred_steps(i * dt, (j + 1) * dt, fine, switches)
+            starts += list(i * dt + np.concatenate(([0.0], np.cumsum(run)[:-1])))
+            steps += run
+            i = j + 1
+            continue
+        if marked[(i + 1) % per_period]:
             parts = down  # grading down into the window
         elif marked[i - 1]:
             parts = down[::-1]  # and up out of it
         else:
             parts = [1.0]
-        start = 0.0
-        for part in parts:
-            fractions.append(part)
-            offsets.append(start)
-            bases.append(i)
-            start += part
-    fractions_a, offsets_a, bases_a = np.array(fractions), np.array(offsets), np.array(bases)
-    samples = fractions_a.size
+        starts += [(i + offset) * dt for offset in np.concatenate(([0.0], np.cumsum(parts)[:-1]))]
+        steps += [part * dt for part in parts]
+        i += 1
+    steps_a, starts_a = np.array(steps), np.array(starts)
+    samples = steps_a.size
+    # Every base step's boundary is a boundary of the schedule, and the instants are summed from it
+    # (k dt exactly, as on the uniform schedule), so they do not accumulate the steps' round-off.
     period_index = np.repeat(np.arange(periods), samples)
-    base_index = period_index * per_period + np.tile(bases_a, periods)
-    times = (base_index + np.tile(offsets_a, periods)) * dt
-    steps = np.tile(fractions_a, periods) * dt
-    return TimeSchedule(times, steps, dt, samples, m)
+    times = (period_index * per_period * dt) + np.tile(starts_a, periods)
+    return TimeSchedule(times, np.tile(steps_a, periods), dt, samples, m)
+
+
+def _centred_steps(start: float, stop: float, fine: float, switches) -> list[float]:
+    """Steps of about ``fine`` from ``start`` to ``stop`` [s], each switch instant inside at the middle
+    of its step and that step's neighbours as long as it (docs/method.md §12.4).
+
+    Where a pitch-rate jump falls in its step matters twice. A trapezoid mean over a jump J of the
+    integrand (the pitch power -M_theta theta' jumps by about 700 W on the paper's A = 7 deg case) errs
+    by J h (phi - 1/2), phi the jump's place in its step; and the BDF2 derivative of mu at the two
+    samples after a switch straddles the kink and fast onset that the jump leaves in mu, with an error
+    that depends on phi and on the ratios of the steps there. On a ladder of the plain dt / m steps phi
+    changed from rung to rung (0.34, 0.68, 0.36, 0.72 at 40-320 base steps on that case), so neither
+    error fell regularly. Here phi = 1/2 and the steps on either side of the switch's step equal it
+    (GUARD), so both errors are the same fraction of a step on every rung. The rest of the run between
+    those steps and its ends is split evenly into round(L / fine) steps, each within [1/2, 3/2] of
+    ``fine``. A dwell shorter than 3.5 steps of ``fine`` has no room for the guards and keeps only the
+    centring; one shorter than 1.5 keeps the plain steps of ``fine`` (and the solver then differences
+    across its switches, tbem.unsteady.Simulation._rate_jumps).
+    """
+    inside = [s for s in switches if start < s < stop]
+    for guard in range(GUARD, -1, -1):
+        nodes = [start]
+        for s in inside:
+            nodes += [s - (0.5 + guard) * fine, s + (0.5 + guard) * fine]
+        nodes.append(stop)
+        gaps = np.diff(nodes)
+        if inside and np.all(gaps[::2] >= 0.5 * fine):
+            break
+    else:
+        return [fine] * int(round((stop - start) / fine))
+    out: list[float] = []
+    for k, gap in enumerate(gaps):
+        if k % 2:  # a switch's step and its guards
+            out += [fine] * (2 * guard + 1)
+        else:
+            count = max(1, int(round(gap / fine)))
+            out += [gap / count] * count
+    return out
 
 
 def schedule_for(case, law) -> TimeSchedule:

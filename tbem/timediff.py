@@ -47,3 +47,17 @@ def backward_derivative(current, previous: Sequence, dt: float, previous_dt: flo
     w = dt / previous_dt
     return ((1.0 + 2.0 * w) / (1.0 + w) * current - (1.0 + w) * previous[-1]
             + (w * w / (1.0 + w)) * previous[-2]) / dt
+
+
+def extrapolate(previous: Sequence, step: float, ahead: float):
+    """f at t_{n-1} + ``ahead`` from its last two values, f_{n-2} and f_{n-1}, ``step`` apart
+    (linear: exact for a linear f, second order otherwise).
+
+    Used to restart the differencing at an instant t_s inside the step after t_{n-1}, where f's
+    slope jumps (the active law's switches on a refined schedule: tbem.unsteady, docs/method.md
+    §12.4). The samples after t_s are then differenced from f(t_s) instead of across the kink:
+    :func:`backward_derivative` with ``[f(t_s)]`` and dt = t_n - t_s is first order at t_n, and
+    with ``[f(t_s), f_n]`` and previous_dt = t_n - t_s the variable-step BDF2 at t_{n+1}.
+    """
+    older, newer = previous[-2], previous[-1]
+    return newer + (ahead / step) * (newer - older)

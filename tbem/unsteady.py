@@ -55,7 +55,7 @@ from tbem.records import StepRecord
 from tbem.resources import largest_panel_count, require_memory, simulation_memory
 from tbem.schedule import schedule_for, uniform_schedule
 from tbem.symmetry import MidSpanMirror
-from tbem.timediff import backward_derivative
+from tbem.timediff import backward_derivative, extrapolate
 from tbem.wake import Wake, sheet_corners, step_profile
 from tbem.wake_evaluation import Sheet, evaluator_for
 
@@ -121,7 +121,7 @@ def checkpoint_fingerprint(data: bytes) -> dict:
 #: grading), and is not stored. ``_frozen`` (the released wake's sheet of the current step) is
 #: rebuilt by the next step.
 _STEP_STATE = ("n", "history", "step_seconds", "phase_seconds", "last", "pitch_state", "_mu_history",
-               "_mu_kutta_previous", "_coupling_slope", "_added_inertia", "_mu_theta")
+               "_mu_restart", "_mu_kutta_previous", "_coupling_slope", "_added_inertia", "_mu_theta")
 
 
 #: Merging ratio of the newest panel's sub-rows in the solve (linear_strip_potential's eta): the
@@ -286,6 +286,7 @@ class Simulation:
         self._coupling_slope = None  # dg/dtheta of the strong coupling's residual at the last step
         self.n = 0
         self._mu_history: list[np.ndarray] = []
+        self._mu_restart: tuple[int, float] | None = None  # (step, t_s) of the last restart at a switch
         n_t = self.num_steps
         self.history = {
             "t": np.zeros(n_t), "h": np.zeros(n_t), "hdot": np.zeros(n_t), "theta": np.zeros(n_t),
@@ -388,6 +389,9 @@ class Simulation:
         (self._shed_steps; the solve, the roll-up and the released row follow it, step_profile).
         Spread over the ramp, the jump's vortex sat up to U dt from where it was shed, and C_T and
         eta depended on where the switch fell in the step (docs/method.md §8.2, §12.4).
+
+        On a refined schedule (numerics.dwell_refinement, tbem.schedule), which centres each switch
+        in its step, the differencing also restarts at t_s (the comment below; self._mu_restart).
         """
         n, hist = self.n, self.history
         self._shed_steps = []
@@ -416,6 +420,22 @@ class Simulation:
             if self.num_strips:
                 kutta_jump = (mu_theta[self.upper] - mu_theta[self.lower]) * jump.size
                 self._shed_steps.append((kutta_jump, (jump.t - times[n - 1]) / steps[n - 1]))
+        centred = bool(jumps) and abs((jumps[-1].t - times[n - 1]) / steps[n - 1] - 0.5) < 1e-6
+        if len(jumps) == 1 and len(self._mu_history) == 2 and centred and not self.schedule.uniform:
+            # Restart the differencing at the switch: mu keeps a kink there (its rate jumps with
+            # theta', and the shed step's potential starts like l log l as it leaves the TE), and
+            # BDF2 across it errs at the next two samples by amounts that depend on where the
+            # switch falls and grow like log(1/dt) (docs/method.md §12.4). The history becomes mu at
+            # t_s, extrapolated from the two samples before it (second order on that side); the
+            # step's derivative is the one-sided difference from t_s, the next step's the
+            # variable-step BDF2 through t_s (self._mu_restart, _solve). Only where the switch
+            # is centred in its step, as a refined schedule puts it (tbem.schedule; not where a
+            # dwell too short for that kept the plain steps): the restart wants t_n - t_s half
+            # the step and a ratio of 2 after it. Where the switch falls anywhere in its step it
+            # measured worse (docs/method.md §12.4), and uniform runs keep BDF2 across it, as before.
+            t_s = jumps[0].t
+            self._mu_history = [extrapolate(self._mu_history, steps[n - 2], t_s - times[n - 1])]
+            self._mu_restart = (n, t_s)
 
     def _shed_step_potential(self, receivers, te: np.ndarray, far: np.ndarray, V: np.ndarray, jump: np.ndarray,
                              fraction: float) -> np.ndarray:
@@ -533,9 +553,15 @@ class Simulation:
             raise SimulationDiverged(f"step {n} (t = {t:.6g} s): the doublet solution is not finite; likely "
                                      "cause: a wake panel crossed the body (reduce the time step or raise the core radius)")
         steps = self.schedule.steps  # h_{n-1} = t_n - t_{n-1} and h_{n-2} for BDF2
+        back, before = (steps[n - 1] if n else self.dt), (steps[n - 2] if n > 1 else None)
+        if self._mu_restart is not None:  # the history restarted at a switch t_s (_rate_jumps)
+            k, t_s = self._mu_restart
+            if k == n:
+                back, before = self.schedule.times[n] - t_s, None
+            elif k == n - 1:
+                before = self.schedule.times[n - 1] - t_s
         loads = self.loads(mu, onset, speed=self.speed, density=self.density, rotation=R, pivot=xp,
-                           dmu_dt=backward_derivative(mu, self._mu_history, steps[n - 1] if n else self.dt,
-                                                      steps[n - 2] if n > 1 else None))
+                           dmu_dt=backward_derivative(mu, self._mu_history, back, before))
         ph = self.phase_seconds
         ph["influence"] += t_solve - t_phase
         ph["solve"] += t_loads - t_solve
