@@ -147,8 +147,9 @@ def dwell_schedule(law, period: float, per_period: int, periods: int, refinement
         i += 1
     steps_a, starts_a = np.array(steps), np.array(starts)
     samples = steps_a.size
-    # Every base step's boundary is a boundary of the schedule, and the instants are summed from it
-    # (k dt exactly, as on the uniform schedule), so they do not accumulate the steps' round-off.
+    # The instants are summed from the boundary of the base step each piece starts on (k dt exactly,
+    # as on the uniform schedule): outside the refined runs every base step's boundary is a boundary of
+    # the schedule, inside a run only its ends are, so the sums never carry round-off beyond a run.
     period_index = np.repeat(np.arange(periods), samples)
     times = (period_index * per_period * dt) + np.tile(starts_a, periods)
     return TimeSchedule(times, np.tile(steps_a, periods), dt, samples, m)

@@ -420,8 +420,9 @@ class Simulation:
             if self.num_strips:
                 kutta_jump = (mu_theta[self.upper] - mu_theta[self.lower]) * jump.size
                 self._shed_steps.append((kutta_jump, (jump.t - times[n - 1]) / steps[n - 1]))
-        centred = bool(jumps) and abs((jumps[-1].t - times[n - 1]) / steps[n - 1] - 0.5) < 1e-6
-        if len(jumps) == 1 and len(self._mu_history) == 2 and centred and not self.schedule.uniform:
+        centred = len(jumps) == 1 and abs((jumps[0].t - times[n - 1]) / steps[n - 1] - 0.5) < 1e-6
+        settled = self._mu_restart is None or self._mu_restart[0] < n - 1  # two samples since the last
+        if centred and settled and len(self._mu_history) == 2 and not self.schedule.uniform:
             # Restart the differencing at the switch: mu keeps a kink there (its rate jumps with
             # theta', and the shed step's potential starts like l log l as it leaves the TE), and
             # BDF2 across it errs at the next two samples by amounts that depend on where the

@@ -64,6 +64,28 @@ def test_restored_run_continues_bitwise(law):
     _assert_same_run(straight, resumed)
 
 
+def test_checkpoint_between_a_restart_and_the_step_that_finishes_it():
+    """On a refined schedule the differencing restarts at a switch (step k) and the step after it still
+    uses the restart (tbem.unsteady.Simulation._rate_jumps, _solve); a checkpoint taken between the two
+    carries it, and the resumed run is the uninterrupted one to the bit."""
+    case = _case(PITCH_LAWS["active, refined"], **NUMERICS["active, refined"])
+    probe = Simulation(case)
+    while probe._mu_restart is None:
+        probe.step()
+    k = probe._mu_restart[0]
+    assert 2 <= k < probe.num_steps - 1
+    straight = Simulation(case)
+    straight.run()
+    first = Simulation(case)
+    for _ in range(k + 1):
+        first.step()
+    assert first._mu_restart == (k, probe._mu_restart[1])  # pending for step k + 1
+    resumed = Simulation(case)
+    resumed.restore(first.checkpoint())
+    resumed.run()
+    _assert_same_run(straight, resumed)
+
+
 def test_checkpoint_at_a_period_boundary_and_of_a_prescribed_wake():
     case = _case(wake="prescribed")
     straight = Simulation(case)

@@ -305,6 +305,6 @@ def test_the_refined_ladder_converges_at_ratios_below_the_issues_bound():
             figures[key].append(s[key])
     for key, values in figures.items():
         d = [b - a for a, b in zip(values, values[1:])]
-        assert all(abs(d[k + 1]) <= 0.6 * abs(d[k]) for k in range(2)), (key, values)
+        assert all(d[k + 1] * d[k] > 0 and abs(d[k + 1]) <= 0.6 * abs(d[k]) for k in range(2)), (key, values)
         limit = richardson(values[1:]).extrapolated
         assert abs(values[0] / limit - 1) < 0.02, (key, values, limit)
