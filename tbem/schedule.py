@@ -132,7 +132,7 @@ def dwell_schedule(law, period: float, per_period: int, periods: int, refinement
             while j + 1 < per_period and marked[j + 1]:
                 j += 1
             run = _centred_steps(i * dt, (j + 1) * dt, fine, switches)
-            starts += list(i * dt + np.concatenate(([0.0], np.cumsum(run)[:-1])))
+            starts += _instants(i * dt, run)
             steps += run
             i = j + 1
             continue
@@ -142,8 +142,9 @@ def dwell_schedule(law, period: float, per_period: int, periods: int, refinement
             parts = down[::-1]  # and up out of it
         else:
             parts = [1.0]
-        starts += [(i + offset) * dt for offset in np.concatenate(([0.0], np.cumsum(parts)[:-1]))]
-        steps += [part * dt for part in parts]
+        piece = [part * dt for part in parts]
+        starts += _instants(i * dt, piece)
+        steps += piece
         i += 1
     steps_a, starts_a = np.array(steps), np.array(starts)
     samples = steps_a.size
@@ -153,6 +154,11 @@ def dwell_schedule(law, period: float, per_period: int, periods: int, refinement
     period_index = np.repeat(np.arange(periods), samples)
     times = (period_index * per_period * dt) + np.tile(starts_a, periods)
     return TimeSchedule(times, np.tile(steps_a, periods), dt, samples, m)
+
+
+def _instants(start: float, steps: list[float]) -> list[float]:
+    """The instants at which ``steps`` begin, from ``start`` [s]."""
+    return list(start + np.concatenate(([0.0], np.cumsum(steps)[:-1])))
 
 
 def _centred_steps(start: float, stop: float, fine: float, switches) -> list[float]:
