@@ -31,7 +31,11 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 PAPER = ["ppc_s4_st03_k4", "apc_s4_st03_a7", "ppc_s6_st03_k6", "apc_s6_st03_a7"]
-SWEEP_NUMERICS = {"chordwise": 24, "spanwise": 16, "steps_per_period": 40, "periods": 3}
+# The screening sweep as measured for the README (tbem 0.2.2 / 0.2.4): the case files' core and uniform step
+# then (since 0.2.14 the passive files take r_c = 0.1 c and the active ones dwell_refinement = 2: docs/method.md
+# §12.4-§12.5).
+SWEEP_NUMERICS = {"chordwise": 24, "spanwise": 16, "steps_per_period": 40, "periods": 3, "core_radius": 0.05,
+                  "dwell_refinement": 1}
 STROUHAL = [0.2, 0.3]
 STIFFNESS = [2.0, 4.0, 8.0, 16.0, 32.0]  # K/rho [m^5/(s^2 rad)]
 TARGET_ANGLE = [5.0, 7.0, 10.0, 15.0, 20.0]  # A [deg]

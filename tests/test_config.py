@@ -94,7 +94,8 @@ def test_bad_files(tmp_path):
 
 def test_paper_cases_load():
     """studies/cases: the four wake cases of the paper (PPC K/rho 4 and 6, APC A = 7 deg), and the
-    screening case that make run runs: the default case at N_c 20, N_s 16, 40 steps a period."""
+    screening case that make run runs: the default case at N_c 20, N_s 16, 40 steps a period. The
+    passive cases take a vortex core of 0.1 c, above half the wake's row spacing U dt at 40 steps a period."""
     from pathlib import Path
 
     folder = Path(__file__).resolve().parents[1] / "studies" / "cases"
@@ -108,9 +109,17 @@ def test_paper_cases_load():
         assert case.strouhal == pytest.approx(0.3) and case.heave.amplitude == case.wing.chord
     assert cases["ppc_s6_st03_k6"].pitch.stiffness_over_density == 6.0
     assert cases["apc_s4_st03_a7"].pitch.a_max_deg == 7.0
-    for name, case in cases.items():  # the active law needs 80 steps a period (docs/method.md §12.4)
+    for name, case in cases.items():  # the active law: 80 base steps, refined near its dwells (docs/method.md §12.4)
         assert case.numerics.steps_per_period == (80 if name.startswith("apc") else 40)
+        assert case.numerics.dwell_refinement == (2 if name.startswith("apc") else None)
         assert case.free_wake_length == pytest.approx(case.flow.speed / case.frequency, rel=1e-3)  # one period
+        # The passive cases: a core that holds U dt / 2 at the 40-step rung, from which their free wake's time
+        # ladder is regular; the active ones keep the default, at which theirs is (docs/method.md §12.5).
+        if name.startswith("ppc"):
+            assert case.core_radius == pytest.approx(0.1 * case.wing.chord)
+            assert case.core_radius > 0.5 * case.flow.speed / (case.frequency * 40)
+        else:
+            assert case.numerics.core_radius is None and case.core_radius == pytest.approx(0.05 * case.wing.chord)
 
 
 def test_dwell_steps_raises_the_steps_where_the_active_laws_dwell_needs_them():

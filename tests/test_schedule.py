@@ -240,17 +240,18 @@ def test_check_reports_the_refined_schedule(tmp_path, capsys):
 
 def test_the_time_ladder_keeps_the_refinement():
     """`tbem converge`'s time ladder halves the base step with the split fixed (a consistent
-    refinement of one non-uniform schedule); refined near the dwell, the paper's APC case at 80
-    steps a period needs no shift above its floor but the one to 40 (the dwell 1.7 x 2 steps there),
-    where uniform it refines to 80 / 160 / 320."""
+    refinement of one non-uniform schedule); refined near the dwell, as its file ships it, the paper's
+    APC case at 80 base steps a period needs no shift above its floor but the one to 40 (the dwell
+    1.7 x 2 steps there), where uniform it refines to 80 / 160 / 320."""
     import dataclasses
 
     import tbem
     from tbem.convergence import ladder_cases, ladder_levels
 
-    case = tbem.load_case(Path(__file__).resolve().parents[1] / "studies" / "cases" / "apc_s4_st03_a7.toml")
-    assert ladder_levels(case, "time") == (0, 1, 2)
-    refined = dataclasses.replace(case, numerics=dataclasses.replace(case.numerics, dwell_refinement=2))
+    refined = tbem.load_case(Path(__file__).resolve().parents[1] / "studies" / "cases" / "apc_s4_st03_a7.toml")
+    assert refined.numerics.dwell_refinement == 2
+    uniform = dataclasses.replace(refined, numerics=dataclasses.replace(refined.numerics, dwell_refinement=None))
+    assert ladder_levels(uniform, "time") == (0, 1, 2)
     assert ladder_levels(refined, "time") == (-1, 0, 1)
     rungs = ladder_cases(refined, "time")
     assert [c.numerics.steps_per_period for c in rungs] == [40, 80, 160]

@@ -25,6 +25,16 @@ def test_full_study_is_valid_at_the_chart_resolution(path):
     assert all(p.case.numerics.chordwise == 48 for p in sweep.points)
 
 
+@pytest.mark.parametrize("path", STUDIES + sorted(STUDIES[0].parents[1].glob("error_bars/*.toml")), ids=lambda p: p.stem)
+def test_the_charts_keep_the_core_and_the_step_they_were_computed_with(path):
+    """Since tbem 0.2.14 the passive case files take r_c = 0.1 c and the active ones refine their
+    dwells (docs/method.md §12.5); the charts, computed before with r_c = 0.05 c on a uniform step,
+    name both, so that every point keeps its hash and its record (a full chart is hours of CPU)."""
+    for point in load_sweep(path).points:
+        assert point.case.core_radius == pytest.approx(0.05 * point.case.wing.chord), point.label
+        assert point.case.numerics.dwell_refinement is None, point.label
+
+
 @pytest.mark.parametrize("path", STUDIES, ids=lambda p: p.stem)
 def test_quick_study_runs_and_draws_its_chart(path, tmp_path):
     out = tmp_path / path.stem

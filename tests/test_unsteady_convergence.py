@@ -183,3 +183,33 @@ def test_wake_resolution_is_not_a_knob_in_the_answer():
     (prescribed wake); the free wake is checked here."""
     ct = _ladder({**COARSE, "wake": "free", "steps_per_period": 80}, "wake_resolution", (5, 10, 20))
     assert max(abs(ct[0] - ct[1]), abs(ct[2] - ct[1])) < 0.01 * ct[1]
+
+
+def test_the_passive_paper_case_as_shipped_converges_in_time_from_40_steps():
+    """The paper's PPC s/c 4 case (studies/cases/ppc_s4_st03_k4.toml: N_c 20, N_s 30, 4 periods, free
+    wake frozen after a period of travel, r_c = 0.1 c) at 40 / 80 / 160 steps a period. Measured (tbem
+    0.2.13 / 0.2.14, one thread): C_T 0.54209 / 0.54129 / 0.54110, change ratio 0.24; eta 0.64261 /
+    0.64293 / 0.64289. With r_c = 0.05 c the ratio was 0.76 (0.54284 / 0.54145 / 0.54040): the rows
+    released at U dt / 2 = 0.083 c from the TE at 40 steps sample the near-TE flow outside that core,
+    and the ladder is regular only once U dt / 2 < r_c (docs/method.md §12.5). Tolerances: the issue's
+    0.6 for the ratio and 2% of the Richardson value for the 40-step C_T (measured 0.19%); eta, whose
+    changes here (+0.051%, -0.006%) are of the size of the free wake's own sensitivity to round-off (0.011% to
+    0.049% on the paper cases, §12.4-§12.5), within 0.1% at every rung."""
+    from pathlib import Path
+
+    from tbem.config import load_case
+    from tbem.convergence import richardson
+
+    case = load_case(Path(__file__).resolve().parents[1] / "studies" / "cases" / "ppc_s4_st03_k4.toml")
+    ct, eta = [], []
+    for steps in (40, 80, 160):
+        sim = Simulation(dataclasses.replace(case, numerics=dataclasses.replace(case.numerics, steps_per_period=steps)))
+        sim.run()
+        s = summary(sim)
+        ct.append(s["C_T"])
+        eta.append(s["eta"])
+    e = richardson(ct)
+    d = [b - a for a, b in zip(ct, ct[1:])]
+    assert d[0] * d[1] > 0 and abs(d[1]) <= 0.6 * abs(d[0]), ct
+    assert abs(ct[0] - e.extrapolated) < 0.02 * abs(e.extrapolated)
+    assert max(eta) - min(eta) < 1e-3 * eta[-1], eta
