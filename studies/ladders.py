@@ -8,10 +8,17 @@ study resumes where it stopped. At the end it prints, per case and figure, the v
 of successive changes, and, where the last three rungs converge monotonically, the observed order,
 the Richardson value and how far the first rung lies from it.
 
+``--ensemble K`` also runs members k = 1 .. K-1 of every rung, the case at U (1 + k 1e-12)
+(``tbem.convergence.ensemble_member``), as ``OUT/<case>_<knob><value>_m<k>.json``; member 0 is the
+plain run. The report then analyses the members' means, with each rung's spread (one run's noise)
+and, for the last three rungs, ``tbem.convergence.ensemble_richardson``: which changes stand above
+the noise, and the error estimate (docs/method.md §12.7).
+
 Usage::
 
     python studies/ladders.py --knob steps --values 40 80 160 320 [--cases default ppc_s4_st03_k4 ...]
     python studies/ladders.py --knob chordwise --values 24 48 96 --base steps_per_period=80 spanwise=30
+    python studies/ladders.py --knob steps --values 80 160 320 --cases ppc_s4_st03_k4 --ensemble 3
     python studies/ladders.py --report ...    # the tables of what has run, nothing started
 """
 
@@ -30,23 +37,25 @@ KNOBS = {"steps": "steps_per_period", "chordwise": "chordwise", "spanwise": "spa
 FIGURES = ("C_T", "eta", "eta_heave", "eta_hydro", "C_P")
 
 
-def _case(name: str, base: dict, knob: str, value: int):
+def _case(name: str, base: dict, knob: str, value: int, member: int = 0):
     import tbem
+    from tbem.convergence import ensemble_member
 
     case = tbem.Case() if name == "default" else tbem.load_case(HERE / "cases" / f"{name}.toml")
     numerics = dataclasses.replace(case.numerics, **base, **{KNOBS[knob]: value})
-    return dataclasses.replace(case, numerics=numerics)
+    return ensemble_member(dataclasses.replace(case, numerics=numerics), member)
 
 
-def _run(name: str, base: dict, knob: str, value: int, path: str) -> None:
+def _run(name: str, base: dict, knob: str, value: int, path: str, member: int = 0) -> None:
     import tbem
 
     tbem.init()
-    sim = tbem.Simulation(_case(name, base, knob, value))
+    sim = tbem.Simulation(_case(name, base, knob, value, member))
     t0 = time.perf_counter()
     sim.run()
     record = tbem.summary(sim)
     record["wall_s"] = time.perf_counter() - t0
+    record["ensemble_member"] = member
     tbem.write_json(path, record)  # atomic: a killed run leaves no file, and is re-run
 
 
@@ -84,25 +93,32 @@ def main(argv=None):
     parser.add_argument("--cases", nargs="+", default=CASES, choices=CASES)
     parser.add_argument("--base", nargs="*", default=[], help="numerics keys for every run, e.g. spanwise=30")
     parser.add_argument("--out", type=Path, default=Path("runs/ladders"))
+    parser.add_argument("--ensemble", type=int, default=1, metavar="K",
+                        help="members a rung, member k at U (1 + k 1e-12); the report analyses their means")
     parser.add_argument("--report", action="store_true", help="only print the analysis of the runs already there")
     args = parser.parse_args(argv)
+    from tbem.convergence import check_ensemble
+
+    check_ensemble(args.ensemble)
     base = _parse_base(args.base)
     args.out.mkdir(parents=True, exist_ok=True)
     ctx = mp.get_context("spawn")
 
-    def path(name, value):
-        return args.out / f"{name}_{args.knob}{value}.json"
+    def path(name, value, member=0):
+        return args.out / f"{name}_{args.knob}{value}{f'_m{member}' if member else ''}.json"
 
     for name in [] if args.report else args.cases:
         for value in args.values:
-            if path(name, value).exists():
-                continue
-            print(f"running {name} at {args.knob} = {value}", flush=True)
-            p = ctx.Process(target=_run, args=(name, base, args.knob, value, str(path(name, value))))
-            p.start()
-            p.join()
-            if p.exitcode != 0:
-                print(f"  {name} at {args.knob} = {value} failed (exit {p.exitcode})", flush=True)
+            for member in range(args.ensemble):
+                if path(name, value, member).exists():
+                    continue
+                who = f", member {member}" if member else ""
+                print(f"running {name} at {args.knob} = {value}{who}", flush=True)
+                p = ctx.Process(target=_run, args=(name, base, args.knob, value, str(path(name, value, member)), member))
+                p.start()
+                p.join()
+                if p.exitcode != 0:
+                    print(f"  {name} at {args.knob} = {value}{who} failed (exit {p.exitcode})", flush=True)
     for name in args.cases:
         rows = [json.loads(path(name, v).read_text()) for v in args.values if path(name, v).exists()]
         if not rows:
@@ -119,11 +135,38 @@ def main(argv=None):
             extra = "" if order is None else (f"; order {order:.2f}, Richardson {limit:.5f}, first rung "
                                               f"{100 * (vals[0] / limit - 1):+.2f}%, last {100 * (vals[-1] / limit - 1):+.2f}%")
             print(f"  {f}: {' / '.join(f'{v:.5f}' for v in vals)}; change ratios {[round(x, 2) for x in ratios]}{extra}")
+        if args.ensemble > 1:
+            _report_ensemble(name, args, path)
         pitch = [r["C_P_hydro"] - r["C_P_heave"] for r in rows]  # the pitch actuator's share of C_P
         if any(abs(x) > 1e-12 for x in pitch):
             _, ratios, order, limit = analyse(pitch)
             print(f"  C_P of the pitch actuator: {' / '.join(f'{v:.5f}' for v in pitch)}; "
                   f"change ratios {[round(x, 2) for x in ratios]}")
+
+
+def _report_ensemble(name, args, path):
+    """The members' means and spreads at every rung whose members have all run, and the ensemble
+    analysis of the last three such rungs."""
+    from tbem.convergence import ensemble_richardson, mean_and_spread
+
+    complete = [v for v in args.values if all(path(name, v, m).exists() for m in range(args.ensemble))]
+    if not complete:
+        print(f"  ensemble of {args.ensemble}: no rung has all its members yet")
+        return
+    members = {v: [json.loads(path(name, v, m).read_text()) for m in range(args.ensemble)] for v in complete}
+    print(f"  ensemble of {args.ensemble} (U x (1 + k 1e-12)), complete at {args.knob} {complete}:")
+    for f in FIGURES:
+        levels = [[r[f] for r in members[v]] for v in complete]
+        if any(x is None for level in levels for x in level):
+            continue
+        cells = [f"{mean:.5f} ± {spread:.1e}" for mean, spread in map(mean_and_spread, levels)]
+        line = f"    {f} mean ± one run's spread: {' / '.join(cells)}"
+        if len(levels) >= 3:
+            e = ensemble_richardson(levels[-3:])
+            verdict = (f"order {e.order:.2f}, Richardson {e.extrapolated:.5f}" if e.order is not None else
+                       f"changes resolved above the noise: {list(e.resolved)}")
+            line += f"; last three rungs: {verdict}, error {e.error:.1e} ({100 * e.relative_error:.3f}%)"
+        print(line)
 
 
 if __name__ == "__main__":

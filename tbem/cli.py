@@ -561,6 +561,9 @@ def _add_converge(sub) -> None:
     p.add_argument("case", nargs="?", type=Path, default=None, help="TOML case file (default: built-in case)")
     p.add_argument("--knob", choices=["time", "mesh", "both"], default="both", help="which ladders (default both)")
     p.add_argument("--refine", action="store_true", help="refine the case twice instead of coarsening it")
+    p.add_argument("--ensemble", type=int, default=1, metavar="K",
+                   help="run K members a level, member k at U (1 + k 1e-12), and analyse their means against the "
+                   "free wake's noise (default 1: no ensemble; docs/method.md §12.7)")
     p.add_argument("--out", type=Path, default=None, help="folder for convergence.json")
     p.add_argument("--overwrite", action="store_true", help="replace an earlier convergence.json in --out")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
@@ -569,9 +572,10 @@ def _add_converge(sub) -> None:
 
 
 def _run_converge(args) -> int:
-    from tbem.convergence import FIGURES, KNOBS, converge, ladder_cases
+    from tbem.convergence import FIGURES, KNOBS, check_ensemble, converge, ladder_cases
 
     _check_backend_options(args)
+    check_ensemble(args.ensemble)
     case = _load_case(args.case)
     knobs = KNOBS if args.knob == "both" else (args.knob,)
     for knob in knobs:  # every case of every ladder is checked before anything runs
@@ -580,9 +584,10 @@ def _run_converge(args) -> int:
     old = _check_out_dir(args.out, CONVERGE_OUTPUTS, args.overwrite) if args.out is not None else []
     _init_backend(args)
 
-    def progress(knob, level, c):
+    def progress(knob, level, c, member=None):
         nm = c.numerics
-        print(f"  {knob} ladder, level {level + 1}/3: chordwise {nm.chordwise}, spanwise {nm.spanwise}, "
+        who = "" if member is None else f", member {member + 1}/{args.ensemble}"
+        print(f"  {knob} ladder, level {level + 1}/3{who}: chordwise {nm.chordwise}, spanwise {nm.spanwise}, "
               f"{nm.steps_per_period} steps a period", file=sys.stderr, flush=True)
 
     def run(c):
@@ -593,7 +598,7 @@ def _run_converge(args) -> int:
         sim.run()
         return summary(sim)
 
-    result = converge(case, knobs=knobs, refine=args.refine, run=run, progress=progress)
+    result = converge(case, knobs=knobs, refine=args.refine, run=run, progress=progress, ensemble=args.ensemble)
     record = {"tbem_version": __version__, "case": case.to_dict(), **result}
     if args.out is not None:
         from tbem.io.atomic import write_json
@@ -606,6 +611,9 @@ def _run_converge(args) -> int:
     shifted = not args.refine and any(result["ladders"][k]["levels"][-1] > 0 for k in knobs)
     print(f"tbem {__version__} converge: ladders of 3 by a factor {result['ratio']} ({result['direction']} the case"
           f"{', except where noted' if shifted else ''})")
+    if args.ensemble > 1:
+        print(f"  each level the mean of {args.ensemble} runs at U x (1 + k 1e-12), k = 0..{args.ensemble - 1}; "
+              "noise: one run's spread at the finest level; a change within twice its standard error is not resolved")
     for knob in knobs:
         ladder = result["ladders"][knob]
         levels = ", ".join(f"{n['chordwise']}x{n['spanwise']}/{n['steps_per_period']}" for n in ladder["numerics"])
@@ -620,14 +628,19 @@ def _run_converge(args) -> int:
             if e["error"] is None:
                 print(f"    {f:<4} {values}   no estimate: a level's value is not finite")
                 continue
+            unresolved = [i + 1 for i, ok in enumerate(e.get("resolved", (True, True))) if not ok]
             if e["order"] is None and e["extrapolated"] is not None:  # an infinite order, written as null
                 tail = "no change along the ladder"
+            elif e["order"] is None and unresolved:
+                which = "both changes" if len(unresolved) == 2 else f"change {unresolved[0]}"
+                tail = f"{which} within the noise: no order; error <= largest change or the noise"
             elif e["order"] is None:
                 tail = "not monotone: no order; error <= largest change"
             else:
                 tail = f"order {e['order']:.2f}, extrapolated {e['extrapolated']:.5g}"
             relative = "" if e["relative_error"] is None else f" ({100 * e['relative_error']:.2f}%)"
-            print(f"    {f:<4} {values}   {tail}; error {e['error']:.2g}{relative}")
+            noise = "" if "spread" not in e or e["spread"][-1] is None else f"; noise {e['spread'][-1]:.2g}"
+            print(f"    {f:<4} {values}   {tail}; error {e['error']:.2g}{relative}{noise}")
         for w in ladder["finest_warnings"]:
             if w.startswith("active pitch at"):  # the finest level itself is under-resolved in time
                 print(f"    note: the finest level is under-resolved itself, so no ladder from it converges: {w}")

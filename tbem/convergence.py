@@ -17,6 +17,17 @@ the ladder *coarsens* the case as given (the case is the finest level, the other
 1/4 of it in time, 1/16 and 1/256 of its matrix work in the mesh), so it is cheap enough to run on
 any case; ``refine=True`` refines it instead.
 
+**Ensembles** (docs/method.md §12.7). A free, rolled-up wake amplifies round-off: a run whose onset
+speed differs by one part in 1e12 moves C_T and eta by 0.001-0.09% on the paper's cases, and a ladder
+whose changes are of that size orders nothing. With ``ensemble=K`` every level runs K members, member k
+at U (1 + k 1e-12) (:func:`ensemble_member`), and the analysis is made on the members' means m_i, with
+s_i their sample standard deviation (a single run's noise) and e_i = s_i / sqrt(K) the standard error
+of the mean. A change d_i is *resolved* when |d_i| > 2 sqrt(e_i² + e_(i+1)²). The order and the
+Richardson limit are claimed only when both changes are resolved; otherwise the error estimate is the
+largest change or the finest change's noise band 2 sqrt(e_2² + e_3²), whichever is larger. In every
+case the estimate is at least 2 e_3, the uncertainty of the finest mean itself. K = 1 is the plain
+analysis above.
+
 One exception: where the case's pitch law names a time-step floor (its ``warnings`` for a level
 that the case itself does not raise: the active law where its dwell at theta = 0 spans under 3
 steps, below 80 steps a period on the paper's case), the time ladder starts at the floor instead of below it and
@@ -39,6 +50,15 @@ from tbem.validation import InputError
 FIGURES = ("C_T", "C_P", "eta")
 KNOBS = ("time", "mesh")
 RATIO = 2
+#: Relative change of the onset speed from one ensemble member to the next: far below any physical
+#: effect (C_T and eta scale with U smoothly, so 1e-12 moves them by about 1e-12), far above the
+#: machine epsilon, so that the members' rolled-up wakes part as the round-off of one run would.
+ENSEMBLE_PERTURBATION = 1e-12
+#: A change along a ladder counts as resolved above this many standard errors of the difference of
+#: two levels' ensemble means (about 95% two-sided for normal noise).
+RESOLVED_SIGMAS = 2.0
+#: Most members of an ensemble (each costs a whole ladder).
+MAX_ENSEMBLE = 20
 
 
 @dataclass(frozen=True)
@@ -55,12 +75,22 @@ class Estimate:
         f_inf (None when the ladder is not monotone).
     error : float
         Estimated error of the finest value, |f_inf - f_3| or the largest change. [same as f]
+    members : int
+        Runs per level (1: no ensemble; the values are then the runs' own).
+    spread : tuple of float or None
+        Sample standard deviation of the members at each level, a single run's noise (None for
+        one member). [same as f]
+    resolved : tuple of bool or None
+        Whether d_1 and d_2 exceed their noise band (None for one member).
     """
 
     values: tuple
     order: float | None
     extrapolated: float | None
     error: float
+    members: int = 1
+    spread: tuple | None = None
+    resolved: tuple | None = None
 
     @property
     def relative_error(self) -> float:
@@ -75,9 +105,12 @@ class Estimate:
         def plain(x):
             return x if x is None or math.isfinite(x) else None
 
-        return {"values": [plain(v) for v in self.values], "order": plain(self.order),
-                "extrapolated": plain(self.extrapolated), "error": plain(self.error),
-                "relative_error": plain(self.relative_error)}
+        out = {"values": [plain(v) for v in self.values], "order": plain(self.order),
+               "extrapolated": plain(self.extrapolated), "error": plain(self.error),
+               "relative_error": plain(self.relative_error)}
+        if self.members > 1:
+            out.update(members=self.members, spread=[plain(v) for v in self.spread], resolved=list(self.resolved))
+        return out
 
 
 def richardson(values, ratio: float = RATIO) -> Estimate:
@@ -98,6 +131,58 @@ def richardson(values, ratio: float = RATIO) -> Estimate:
         limit = f3 + d2 / (ratio**p - 1.0)
         return Estimate((f1, f2, f3), p, limit, abs(limit - f3))
     return Estimate((f1, f2, f3), None, None, max(abs(d1), abs(d2)))
+
+
+def mean_and_spread(values) -> tuple[float, float]:
+    """The mean of an ensemble's values and their sample standard deviation (0 for one value)."""
+    values = [float(v) for v in values]
+    mean = math.fsum(values) / len(values)
+    if len(values) == 1:
+        return mean, 0.0
+    return mean, math.sqrt(math.fsum((v - mean) ** 2 for v in values) / (len(values) - 1))
+
+
+def ensemble_richardson(members, ratio: float = RATIO) -> Estimate:
+    """The analysis of one figure over an ensemble: ``members`` holds, for each of the three
+    levels (coarse to fine), the values of its K members (module docstring). One member per level
+    is :func:`richardson` itself."""
+    levels = [[float(v) for v in level] for level in members]
+    if len(levels) != 3 or len({len(level) for level in levels}) != 1 or not levels[0]:
+        raise ValueError(f"an ensemble needs three levels of the same number (>= 1) of members, got "
+                         f"{[len(level) for level in levels]}")
+    k = len(levels[0])
+    means, spread = (list(x) for x in zip(*(mean_and_spread(level) for level in levels)))
+    if k == 1:
+        return richardson(means, ratio)
+    if not all(math.isfinite(v) for level in levels for v in level):
+        return Estimate(tuple(means), None, None, math.nan, k, (math.nan,) * 3, (False, False))
+    spread = tuple(spread)
+    se = [s / math.sqrt(k) for s in spread]
+    bands = [RESOLVED_SIGMAS * math.hypot(se[i], se[i + 1]) for i in range(2)]
+    changes = [means[1] - means[0], means[2] - means[1]]
+    resolved = tuple(abs(d) > b for d, b in zip(changes, bands))
+    floor = RESOLVED_SIGMAS * se[2]  # the finest mean's own uncertainty
+    if all(resolved):
+        e = richardson(means, ratio)
+        return Estimate(e.values, e.order, e.extrapolated, max(e.error, floor), k, spread, resolved)
+    error = max(abs(changes[0]), abs(changes[1]), bands[1], floor)
+    return Estimate(tuple(means), None, None, error, k, spread, resolved)
+
+
+def ensemble_member(case, k: int, relative: float = ENSEMBLE_PERTURBATION):
+    """Member k of a case's ensemble: the onset speed times (1 + k relative); member 0 is the case."""
+    if k == 0:
+        return case
+    flow = dataclasses.replace(case.flow, speed=case.flow.speed * (1.0 + k * relative))
+    return dataclasses.replace(case, flow=flow)
+
+
+def check_ensemble(ensemble) -> int:
+    """The number of members, checked: an integer from 1 to MAX_ENSEMBLE."""
+    if isinstance(ensemble, bool) or not isinstance(ensemble, int) or not 1 <= ensemble <= MAX_ENSEMBLE:
+        raise InputError(f"ensemble = {ensemble!r} is out of range: give an integer from 1 (no ensemble) to "
+                         f"{MAX_ENSEMBLE} members a level (3 resolves the free wake's noise on the paper's cases)")
+    return ensemble
 
 
 def ladder_levels(case, knob: str, refine: bool = False) -> tuple:
@@ -150,7 +235,7 @@ def ladder_cases(case, knob: str, refine: bool = False) -> list:
     return out
 
 
-def converge(case, *, knobs=KNOBS, refine: bool = False, run=None, progress=None) -> dict:
+def converge(case, *, knobs=KNOBS, refine: bool = False, run=None, progress=None, ensemble: int = 1) -> dict:
     """Run the ladders of ``case`` and return the analysis as a JSON-ready dict.
 
     Parameters
@@ -164,25 +249,37 @@ def converge(case, *, knobs=KNOBS, refine: bool = False, run=None, progress=None
     run : callable or None
         ``run(case) -> summary dict`` (default: a tbem.unsteady.Simulation and tbem.results.summary).
     progress : callable or None
-        ``progress(knob, level, case)`` before each run.
+        ``progress(knob, level, case)`` before each run (``progress(knob, level, case, member)``
+        when ``ensemble`` > 1).
+    ensemble : int
+        Members a level (1 to MAX_ENSEMBLE): each runs :func:`ensemble_member` k of the level's case,
+        and the figures are analysed by :func:`ensemble_richardson` (the module docstring).
     """
     if run is None:
         run = _run_case
+    ensemble = check_ensemble(ensemble)
     ladders = {knob: ladder_cases(case, knob, refine) for knob in knobs}  # all checks before any run
     out = {"ratio": RATIO, "direction": "refine" if refine else "coarsen", "ladders": {}}
+    if ensemble > 1:
+        out["ensemble"] = {"members": ensemble, "speed_factors": [1.0 + k * ENSEMBLE_PERTURBATION for k in range(ensemble)]}
     for knob, cases in ladders.items():
-        summaries = []
+        summaries = []  # per level, its members' summaries
         for level, c in enumerate(cases):
-            if progress is not None:
-                progress(knob, level, c)
-            summaries.append(run(c))
+            members = []
+            for k in range(ensemble):
+                if progress is not None:
+                    progress(knob, level, c) if ensemble == 1 else progress(knob, level, c, k)
+                members.append(run(ensemble_member(c, k)))
+            summaries.append(members)
         out["ladders"][knob] = {
             "levels": list(ladder_levels(case, knob, refine)),
             "numerics": [dataclasses.asdict(c.numerics) for c in cases],
-            "seconds": [s.get("seconds_steps", 0.0) + s.get("seconds_setup", 0.0) for s in summaries],
-            "figures": {f: richardson([s[f] for s in summaries]).to_dict() for f in FIGURES},
-            "under_resolved": under_resolved(summaries),
-            "finest_warnings": list(summaries[-1].get("warnings", [])),
+            "seconds": [math.fsum(s.get("seconds_steps", 0.0) + s.get("seconds_setup", 0.0) for s in members)
+                        for members in summaries],
+            "figures": {f: ensemble_richardson([[s[f] for s in members] for members in summaries]).to_dict()
+                        for f in FIGURES},
+            "under_resolved": under_resolved([members[0] for members in summaries]),
+            "finest_warnings": list(summaries[-1][0].get("warnings", [])),
         }
     out["figures"] = {}
     for f in FIGURES:

@@ -7,7 +7,8 @@ import pytest
 
 from tbem.cli import main
 from tbem.config import Case
-from tbem.convergence import converge, ladder_cases, ladder_levels, richardson, under_resolved
+from tbem.convergence import (ENSEMBLE_PERTURBATION, MAX_ENSEMBLE, converge, ensemble_richardson, ladder_cases,
+                              ladder_levels, richardson, under_resolved)
 from tbem.validation import InputError
 
 
@@ -135,3 +136,94 @@ def test_an_active_time_ladder_starts_at_the_laws_floor_and_refines():
     assert ladder["levels"] == [0, 1, 2] and ladder["under_resolved"] == []
     assert [n["steps_per_period"] for n in ladder["numerics"]] == [80, 160, 320]
     assert ladder["figures"]["C_T"]["extrapolated"] == pytest.approx(0.1)
+
+
+def test_an_ensemble_of_one_member_is_the_plain_analysis():
+    values = [0.30, 0.29, 0.2875]
+    assert ensemble_richardson([[v] for v in values]) == richardson(values)
+    with pytest.raises(ValueError, match="three levels of the same number"):
+        ensemble_richardson([[0.3, 0.3], [0.3], [0.3, 0.3]])
+
+
+@pytest.mark.parametrize("slope, resolved", [(0.01, True), (1e-6, False)])
+def test_an_ensemble_orders_a_ladder_above_its_noise_and_not_within_it(slope, resolved):
+    """Members f0 + a h + (-eps, 0, +eps) in a different order at each level: the means are
+    f0 + a h exactly, each level's spread is eps, the standard error of a mean eps/sqrt(3). With
+    changes far above the noise band 2 sqrt(2/3) eps the order (1) and the limit (f0) come back,
+    and the error is a h at the finest level; with changes far within it no order is claimed and
+    the error is the band."""
+    f0, eps = 0.25, 1e-4
+    patterns = [(-eps, 0.0, eps), (eps, -eps, 0.0), (0.0, eps, -eps)]
+    members = [[f0 + slope * h + p for p in pattern] for h, pattern in zip((4.0, 2.0, 1.0), patterns)]
+    e = ensemble_richardson(members)
+    assert e.members == 3 and e.spread == pytest.approx((eps,) * 3, rel=1e-9)
+    assert e.values == pytest.approx([f0 + slope * h for h in (4.0, 2.0, 1.0)], rel=1e-12)
+    band = 2.0 * math.sqrt(2.0 / 3.0) * eps
+    if resolved:
+        assert e.resolved == (True, True)
+        assert e.order == pytest.approx(1.0, rel=1e-9) and e.extrapolated == pytest.approx(f0, rel=1e-9)
+        assert e.error == pytest.approx(slope, rel=1e-9)
+    else:
+        assert e.resolved == (False, False) and e.order is None and e.extrapolated is None
+        assert e.error == pytest.approx(band, rel=1e-9)
+    d = e.to_dict()
+    assert d["members"] == 3 and d["resolved"] == list(e.resolved)
+    json.dumps(d, allow_nan=False)
+
+
+def test_converge_runs_each_level_at_the_members_speeds_and_analyses_their_means():
+    """Member k runs at U (1 + k 1e-12); the ladder's values are the members' means; the members'
+    seconds add up; the ensemble is recorded; a bad member count is an InputError naming it."""
+    case = Case.from_dict({"flow": {"speed": 2.0}, "numerics": {"chordwise": 16, "spanwise": 16, "steps_per_period": 40}})
+    speeds = []
+
+    def run(c):
+        speeds.append((c.numerics.steps_per_period, c.flow.speed))
+        k = round((c.flow.speed / 2.0 - 1.0) / ENSEMBLE_PERTURBATION)
+        noise = (-1e-5, 0.0, 1e-5)[k]
+        return {"C_T": 0.2 + 0.4 / c.numerics.steps_per_period + noise, "C_P": 0.3, "eta": 0.7, "seconds_steps": 1.0}
+
+    out = converge(case, knobs=("time",), run=run, ensemble=3)
+    assert sorted(speeds) == sorted((n, 2.0 * (1.0 + k * ENSEMBLE_PERTURBATION)) for n in (10, 20, 40) for k in range(3))
+    assert out["ensemble"]["members"] == 3
+    ladder = out["ladders"]["time"]
+    assert ladder["seconds"] == [3.0, 3.0, 3.0]
+    assert ladder["figures"]["C_T"]["values"] == pytest.approx([0.24, 0.22, 0.21], rel=1e-12)
+    assert ladder["figures"]["C_T"]["order"] == pytest.approx(1.0) and ladder["figures"]["C_T"]["error"] == pytest.approx(0.01)
+    assert ladder["figures"]["C_P"]["error"] == 0.0 and "ensemble" not in converge(case, knobs=("time",), run=run)
+    for bad in (0, MAX_ENSEMBLE + 1, 2.5, True):
+        with pytest.raises(InputError, match="ensemble"):
+            converge(case, run=run, ensemble=bad)
+
+
+def test_cli_converge_with_an_ensemble(tmp_path, capsys):
+    case = tmp_path / "case.toml"
+    case.write_text("[numerics]\nchordwise = 6\nspanwise = 6\nsteps_per_period = 32\nperiods = 1\n"
+                    "wake = \"prescribed\"\n")
+    assert main(["converge", str(case), "--knob", "time", "--ensemble", "2"]) == 0
+    printed = capsys.readouterr().out
+    assert "the mean of 2 runs" in printed and "noise" in printed
+    assert main(["converge", str(case), "--knob", "time", "--ensemble", "0"]) == 2
+    assert "ensemble = 0 is out of range" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("wake, lowest, highest", [("free", 1e-9, 1e-4), ("prescribed", 0.0, 1e-11)])
+def test_an_ensemble_member_parts_from_the_case_only_through_a_free_wake(wake, lowest, highest):
+    """The premise of ensembles (docs/method.md §12.7): member 1 changes U by one part in 1e12,
+    and C_T, which is dimensionless, by about as little through a prescribed wake (measured
+    2e-15 relative, N_c 8, N_s 8, 40 steps x 3 periods) but by orders of magnitude more through
+    a free wake, which amplifies it as it rolls up (measured 8e-8), though still far below any
+    accuracy the runs claim."""
+    from tbem.convergence import ensemble_member
+    from tbem.results import summary
+    from tbem.unsteady import Simulation
+
+    case = Case.from_dict({"numerics": {"chordwise": 8, "spanwise": 8, "steps_per_period": 40, "periods": 3,
+                                        "wake": wake}})
+    c_t = []
+    for k in (0, 1):
+        sim = Simulation(ensemble_member(case, k))
+        sim.run()
+        c_t.append(summary(sim)["C_T"])
+    change = abs(c_t[1] / c_t[0] - 1.0)
+    assert lowest <= change < highest, change

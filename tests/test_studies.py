@@ -88,3 +88,31 @@ def test_a_charts_mesh_error_sweep_runs_and_is_read_as_error_bars(name, tmp_path
     missing = subprocess.run([sys.executable, str(studies / "mesh_error.py"), str(tmp_path / "none")],
                              capture_output=True, text=True, timeout=120)
     assert missing.returncode == 2 and "does not exist" in missing.stderr
+
+
+def test_the_ladder_script_reports_an_ensemble_from_its_members_files(tmp_path, capsys):
+    """studies/ladders.py --ensemble K --report reads member k of a rung from
+    <case>_<knob><value>_m<k>.json (member 0 is the plain file) and prints the members' means, each
+    rung's spread and the ensemble analysis of the last three rungs, here with changes far above
+    the noise (order 1, Richardson limit 0.25)."""
+    import importlib.util
+    import json
+
+    spec = importlib.util.spec_from_file_location("ladders", STUDIES[0].parents[1] / "ladders.py")
+    ladders = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ladders)
+    for steps in (40, 80, 160):
+        for k, noise in enumerate((-1e-5, 0.0, 1e-5)):
+            value = 0.25 + 1.0 / steps + noise
+            record = {"case": {"numerics": {"chordwise": 8, "spanwise": 8, "steps_per_period": steps, "periods": 2}},
+                      "wall_s": 1.0, "C_T": value, "eta": 0.7, "eta_heave": 0.7, "eta_hydro": 0.7, "C_P": 0.3,
+                      "C_P_hydro": 0.3, "C_P_heave": 0.3}
+            name = f"default_steps{steps}{f'_m{k}' if k else ''}.json"
+            (tmp_path / name).write_text(json.dumps(record))
+    ladders.main(["--report", "--ensemble", "3", "--cases", "default", "--values", "40", "80", "160",
+                  "--out", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert "ensemble of 3 (U x (1 + k 1e-12)), complete at steps [40, 80, 160]" in out
+    line = next(x for x in out.splitlines() if x.strip().startswith("C_T mean"))
+    assert "0.27500 ± 1.0e-05 / 0.26250 ± 1.0e-05 / 0.25625 ± 1.0e-05" in line
+    assert "order 1.00, Richardson 0.25000" in line
