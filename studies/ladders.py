@@ -163,8 +163,10 @@ def _report_ensemble(name, args, path):
         line = f"    {f} mean ± one run's spread: {' / '.join(cells)}"
         if len(levels) >= 3:
             e = ensemble_richardson(levels[-3:])
+            d1, d2 = e.values[1] - e.values[0], e.values[2] - e.values[1]
+            flags = ", ".join(f"{d:+.1e} ({'resolved' if ok else 'within the noise'})" for d, ok in zip((d1, d2), e.resolved))
             verdict = (f"order {e.order:.2f}, Richardson {e.extrapolated:.5f}" if e.order is not None else
-                       f"changes resolved above the noise: {list(e.resolved)}")
+                       f"no order, changes {flags}")
             line += f"; last three rungs: {verdict}, error {e.error:.1e} ({100 * e.relative_error:.3f}%)"
         print(line)
 

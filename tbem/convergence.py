@@ -22,11 +22,13 @@ speed differs by one part in 1e12 moves C_T and eta by 0.001-0.09% on the paper'
 whose changes are of that size orders nothing. With ``ensemble=K`` every level runs K members, member k
 at U (1 + k 1e-12) (:func:`ensemble_member`), and the analysis is made on the members' means m_i, with
 s_i their sample standard deviation (a single run's noise) and e_i = s_i / sqrt(K) the standard error
-of the mean. A change d_i is *resolved* when |d_i| > 2 sqrt(e_i² + e_(i+1)²). The order and the
-Richardson limit are claimed only when both changes are resolved; otherwise the error estimate is the
-largest change or the finest change's noise band 2 sqrt(e_2² + e_3²), whichever is larger. In every
-case the estimate is at least 2 e_3, the uncertainty of the finest mean itself. K = 1 is the plain
-analysis above.
+of the mean. A change d_i is *resolved* when |d_i| > b_i = 2 sqrt(e_i² + e_(i+1)²). The order and
+the Richardson limit are claimed only when both changes are resolved. Where only the first is, the
+finest change is known to within its band: the changes shrink at most at q_max = (|d_2| + b_2)/|d_1|,
+and when q_max < 1 the error is the geometric tail (|d_2| + b_2) q_max / (1 - q_max) (Richardson's
+|d_2| q / (1 - q) with the band added); otherwise, and where the first change is not resolved, it is
+max(|d_1|, |d_2| + b_2). Every estimate adds 2 e_3, the uncertainty of the finest mean itself. K = 1
+is the plain analysis above.
 
 One exception: where the case's pitch law names a time-step floor (its ``warnings`` for a level
 that the case itself does not raise: the active law where its dwell at theta = 0 spans under 3
@@ -161,12 +163,21 @@ def ensemble_richardson(members, ratio: float = RATIO) -> Estimate:
     bands = [RESOLVED_SIGMAS * math.hypot(se[i], se[i + 1]) for i in range(2)]
     changes = [means[1] - means[0], means[2] - means[1]]
     resolved = tuple(abs(d) > b for d, b in zip(changes, bands))
-    floor = RESOLVED_SIGMAS * se[2]  # the finest mean's own uncertainty
+    floor = RESOLVED_SIGMAS * se[2]  # the finest mean's own uncertainty, added to every estimate
     if all(resolved):
         e = richardson(means, ratio)
-        return Estimate(e.values, e.order, e.extrapolated, max(e.error, floor), k, spread, resolved)
-    error = max(abs(changes[0]), abs(changes[1]), bands[1], floor)
-    return Estimate(tuple(means), None, None, error, k, spread, resolved)
+        return Estimate(e.values, e.order, e.extrapolated, e.error + floor, k, spread, resolved)
+    largest = max(abs(changes[0]), abs(changes[1]) + bands[1])
+    if resolved[0]:
+        # The finest change is within the noise, so its sign and size are known only to within
+        # the band: the changes shrink at most at q_max, and what is left of a geometric tail
+        # after the finest level is at most (|d_2| + band_2) q_max / (1 - q_max), Richardson's
+        # |d_2| q / (1 - q) with the band added.
+        q_max = (abs(changes[1]) + bands[1]) / abs(changes[0])
+        if q_max < 1.0:
+            tail = (abs(changes[1]) + bands[1]) * q_max / (1.0 - q_max)
+            return Estimate(tuple(means), None, None, tail + floor, k, spread, resolved)
+    return Estimate(tuple(means), None, None, largest + floor, k, spread, resolved)
 
 
 def ensemble_member(case, k: int, relative: float = ENSEMBLE_PERTURBATION):

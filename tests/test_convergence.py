@@ -148,27 +148,45 @@ def test_an_ensemble_of_one_member_is_the_plain_analysis():
 @pytest.mark.parametrize("slope, resolved", [(0.01, True), (1e-6, False)])
 def test_an_ensemble_orders_a_ladder_above_its_noise_and_not_within_it(slope, resolved):
     """Members f0 + a h + (-eps, 0, +eps) in a different order at each level: the means are
-    f0 + a h exactly, each level's spread is eps, the standard error of a mean eps/sqrt(3). With
-    changes far above the noise band 2 sqrt(2/3) eps the order (1) and the limit (f0) come back,
-    and the error is a h at the finest level; with changes far within it no order is claimed and
-    the error is the band."""
+    f0 + a h exactly, each level's spread is eps, the standard error of a mean eps/sqrt(3), the
+    band of a change b = 2 sqrt(2/3) eps, and every error carries the finest mean's 2 eps/sqrt(3).
+    With changes far above b the order (1) and the limit (f0) come back, and the error is
+    Richardson's a h plus that; with changes far within it no order is claimed and the error is
+    the finest change plus its band."""
     f0, eps = 0.25, 1e-4
     patterns = [(-eps, 0.0, eps), (eps, -eps, 0.0), (0.0, eps, -eps)]
     members = [[f0 + slope * h + p for p in pattern] for h, pattern in zip((4.0, 2.0, 1.0), patterns)]
     e = ensemble_richardson(members)
     assert e.members == 3 and e.spread == pytest.approx((eps,) * 3, rel=1e-9)
     assert e.values == pytest.approx([f0 + slope * h for h in (4.0, 2.0, 1.0)], rel=1e-12)
-    band = 2.0 * math.sqrt(2.0 / 3.0) * eps
+    band, floor = 2.0 * math.sqrt(2.0 / 3.0) * eps, 2.0 * eps / math.sqrt(3.0)
     if resolved:
         assert e.resolved == (True, True)
         assert e.order == pytest.approx(1.0, rel=1e-9) and e.extrapolated == pytest.approx(f0, rel=1e-9)
-        assert e.error == pytest.approx(slope, rel=1e-9)
+        assert e.error == pytest.approx(slope + floor, rel=1e-9)
     else:
         assert e.resolved == (False, False) and e.order is None and e.extrapolated is None
-        assert e.error == pytest.approx(band, rel=1e-9)
+        assert e.error == pytest.approx(slope + band + floor, rel=1e-9)
     d = e.to_dict()
     assert d["members"] == 3 and d["resolved"] == list(e.resolved)
     json.dumps(d, allow_nan=False)
+
+
+def test_an_ensemble_whose_finest_change_is_within_the_noise_bounds_the_tail():
+    """A resolved first change d_1 = -0.05 and a finest change of 0 within its band b: the changes
+    shrink at most at q = b / 0.05, so the tail after the finest level is b q / (1 - q); no order is
+    claimed. A finest change whose band reaches the first change's size falls back to the largest
+    change, |d_2| + b."""
+    eps = 1e-4
+    noise = (-eps, 0.0, eps)
+    band, floor = 2.0 * math.sqrt(2.0 / 3.0) * eps, 2.0 * eps / math.sqrt(3.0)
+    e = ensemble_richardson([[0.30 + n for n in noise], [0.25 + n for n in noise], [0.25 + n for n in noise]])
+    q = band / 0.05
+    assert e.resolved == (True, False) and e.order is None
+    assert e.error == pytest.approx(band * q / (1.0 - q) + floor, rel=1e-9)
+    d2, d1 = 0.9 * band, 1.5 * band  # the first resolved, the finest not, and q_max = 1.9 / 1.5 > 1
+    e = ensemble_richardson([[0.25 + d2 + d1 + n for n in noise], [0.25 + d2 + n for n in noise], [0.25 + n for n in noise]])
+    assert e.resolved == (True, False) and e.error == pytest.approx(d2 + band + floor, rel=1e-9)
 
 
 def test_converge_runs_each_level_at_the_members_speeds_and_analyses_their_means():
