@@ -207,7 +207,9 @@ def test_converge_runs_each_level_at_the_members_speeds_and_analyses_their_means
     ladder = out["ladders"]["time"]
     assert ladder["seconds"] == [3.0, 3.0, 3.0]
     assert ladder["figures"]["C_T"]["values"] == pytest.approx([0.24, 0.22, 0.21], rel=1e-12)
-    assert ladder["figures"]["C_T"]["order"] == pytest.approx(1.0) and ladder["figures"]["C_T"]["error"] == pytest.approx(0.01)
+    # Richardson's 0.01 plus twice the finest mean's standard error, 2 (1e-5) / sqrt(3)
+    assert ladder["figures"]["C_T"]["order"] == pytest.approx(1.0)
+    assert ladder["figures"]["C_T"]["error"] == pytest.approx(0.01 + 2e-5 / math.sqrt(3.0), rel=1e-9)
     assert ladder["figures"]["C_P"]["error"] == 0.0 and "ensemble" not in converge(case, knobs=("time",), run=run)
     for bad in (0, MAX_ENSEMBLE + 1, 2.5, True):
         with pytest.raises(InputError, match="ensemble"):
