@@ -98,8 +98,12 @@ def main(argv=None):
     parser.add_argument("--report", action="store_true", help="only print the analysis of the runs already there")
     args = parser.parse_args(argv)
     from tbem.convergence import check_ensemble
+    from tbem.validation import InputError
 
-    check_ensemble(args.ensemble)
+    try:
+        check_ensemble(args.ensemble)
+    except InputError as err:
+        parser.error(str(err))  # exit 2, with the usage
     base = _parse_base(args.base)
     args.out.mkdir(parents=True, exist_ok=True)
     ctx = mp.get_context("spawn")

@@ -192,7 +192,7 @@ def check_ensemble(ensemble) -> int:
     """The number of members, checked: an integer from 1 to MAX_ENSEMBLE."""
     if isinstance(ensemble, bool) or not isinstance(ensemble, int) or not 1 <= ensemble <= MAX_ENSEMBLE:
         raise InputError(f"ensemble = {ensemble!r} is out of range: give an integer from 1 (no ensemble) to "
-                         f"{MAX_ENSEMBLE} members a level (3 resolves the free wake's noise on the paper's cases)")
+                         f"{MAX_ENSEMBLE} members a level (3 put the noise band of eta near 0.02% on the paper's active s/c 6 case)")
     return ensemble
 
 
