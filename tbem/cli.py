@@ -633,7 +633,7 @@ def _run_converge(args) -> int:
                 tail = "no change along the ladder"
             elif e["order"] is None and unresolved:
                 which = "both changes" if len(unresolved) == 2 else f"change {unresolved[0]}"
-                tail = f"{which} within the noise: no order; error <= largest change or the noise"
+                tail = f"{which} within the noise: no order; error from the changes with the noise band added"
             elif e["order"] is None:
                 tail = "not monotone: no order; error <= largest change"
             else:

@@ -278,8 +278,10 @@ def converge(case, *, knobs=KNOBS, refine: bool = False, run=None, progress=None
         for level, c in enumerate(cases):
             members = []
             for k in range(ensemble):
-                if progress is not None:
-                    progress(knob, level, c) if ensemble == 1 else progress(knob, level, c, k)
+                if progress is not None and ensemble == 1:
+                    progress(knob, level, c)
+                elif progress is not None:
+                    progress(knob, level, c, k)
                 members.append(run(ensemble_member(c, k)))
             summaries.append(members)
         out["ladders"][knob] = {
